@@ -1,0 +1,21 @@
+# Reduced sweep for CI (`.ci/run`): a few points, few photons, every rule exercised, in a few
+# minutes including the report. Used with `snakemake --configfile config/ci.yaml`; the keys
+# below replace those of config/config.yaml (lists are replaced, not extended).
+
+# Kept apart from the default sweep's results, so the two never overwrite each other.
+outdir: results/ci
+
+pencil:
+  enabled: true
+  g: [0.0, 0.9]
+  albedo: [0.5, 0.9]
+  photons: 20_000
+  # Two chunks per point, so that the merge rule is exercised.
+  chunks: 2
+
+point:
+  enabled: true
+  g: [0.0, 0.9]
+  albedo: [0.5, 0.9]
+  photons: 20_000
+  chunks: 2

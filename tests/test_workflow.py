@@ -1,0 +1,258 @@
+"""Tests of the Snakemake workflow (Snakefile, workflow/, config/, profiles/).
+
+They check the workflow's bookkeeping, not the science: the full DAG of the default and CI
+sweeps resolves, every bad config stops the run before any job with a message naming the key,
+the lint passes, and (with a stand-in `scatterlib` on PATH that only creates the output files)
+a finished sweep is not recomputed, while changing one g value recomputes only what depends on it.
+The real reduced sweep runs in .ci/run (see docs/workflow.md).
+"""
+
+from __future__ import annotations
+
+import os
+import re
+import stat
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
+
+import pytest
+import yaml
+
+ROOT = Path(__file__).resolve().parents[1]
+DEFAULT = ROOT / "config" / "config.yaml"
+CI = ROOT / "config" / "ci.yaml"
+
+
+def snakemake(*args, env=None, timeout=120):
+    """Run snakemake in the repository root; return (exit status, stdout + stderr)."""
+    proc = subprocess.run(
+        [sys.executable, "-m", "snakemake", "--nolock", *map(str, args)],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        env=env,
+        timeout=timeout,
+    )
+    return proc.returncode, proc.stdout + proc.stderr
+
+
+def job_counts(output: str) -> dict[str, int]:
+    """The 'Job stats' table of a snakemake (dry) run as {rule: count}."""
+    block = output.split("Job stats:", 1)[1]
+    counts = {}
+    for line in block.splitlines()[3:]:
+        m = re.fullmatch(r"(\w+)\s+(\d+)", line.strip())
+        if not m:
+            break
+        counts[m.group(1)] = int(m.group(2))
+    return counts
+
+
+def load(*paths):
+    """Config as snakemake sees it: later files update earlier ones key by key."""
+    config = {}
+    for path in paths:
+        for key, value in yaml.safe_load(Path(path).read_text()).items():
+            if isinstance(value, dict) and isinstance(config.get(key), dict):
+                config[key] = {**config[key], **value}
+            else:
+                config[key] = value
+    return config
+
+
+def expected_counts(config) -> dict[str, int]:
+    pen, pt = config["pencil"], config["point"]
+    n_pen = len(pen["g"]) * len(pen["albedo"])
+    n_pt = len(pt["g"]) * len(pt["albedo"])
+    return {
+        "simulate_chunk": n_pen * pen["chunks"] + n_pt * pt["chunks"],
+        "merge": n_pen + n_pt,
+        "inspect": n_pen + n_pt,
+        "fit": n_pen,
+        "validate_pencil": n_pen,
+        "validate_point": len(pt["g"]),
+        "summarize": 1,
+        "all": 1,
+    }
+
+
+@pytest.mark.parametrize("configs", [[DEFAULT], [DEFAULT, CI]], ids=["default", "ci"])
+def test_full_dag_resolves(configs):
+    """`snakemake -n` resolves every job of the sweep (forced, so existing results don't matter)."""
+    status, out = snakemake("-n", "--forceall", "--configfile", *configs)
+    assert status == 0, out
+    counts = job_counts(out)
+    assert counts == {**expected_counts(load(*configs)), "total": sum(counts.values()) - counts["total"]}
+
+
+def test_default_sweep_covers_the_issue():
+    """The default sweep holds at least the g and albedo values the issue asks for."""
+    config = load(DEFAULT)
+    assert {0.0, 0.3, 0.6, 0.9} <= set(config["pencil"]["g"])
+    assert {0.3, 0.5, 0.9, 0.99} <= set(config["pencil"]["albedo"])
+    assert {0.0, 0.5, 0.9} <= set(config["point"]["g"])
+    assert {0.1, 0.5, 0.9, 0.99} <= set(config["point"]["albedo"])
+
+
+BAD_CONFIGS = {
+    "g_out_of_range": (
+        "pencil: {g: [0.0, 1.2]}",
+        "invalid config key 'pencil.g[1]': 1.2 is greater than or equal to the maximum of 1",
+    ),
+    "g_minus_one": (
+        "point: {g: [-1.0]}",
+        "invalid config key 'point.g[0]': -1.0 is less than or equal to the minimum of -1",
+    ),
+    "albedo_above_one": (
+        "point: {albedo: [0.5, 1.5]}",
+        "invalid config key 'point.albedo[1]': 1.5 is greater than the maximum of 1",
+    ),
+    "negative_photons": (
+        "pencil: {photons: -5}",
+        "invalid config key 'pencil.photons': -5 is less than the minimum of 1",
+    ),
+    "photons_not_a_number": (
+        "point: {photons: lots}",
+        "invalid config key 'point.photons': 'lots' is not of type 'integer'",
+    ),
+    "unknown_backend": (
+        "backend: cuda",
+        "invalid config key 'backend': 'cuda' is not one of ['numba', 'opencl']",
+    ),
+    "misspelt_scene_key": (
+        "pencil: {photon: 1000}",
+        "unknown config key 'pencil.photon'",
+    ),
+    "misspelt_top_level_key": (
+        "simulation: {estimator: collision}",
+        "unknown config key 'simulation'",
+    ),
+    "unknown_estimator": (
+        "simulate: {estimator: tracklength}",
+        "invalid config key 'simulate.estimator': 'tracklength' is not one of",
+    ),
+    "more_chunks_than_photons": (
+        "pencil: {photons: 3, chunks: 4}",
+        "invalid config key 'pencil.chunks': 4 chunks exceed the 3 photons",
+    ),
+}
+
+
+@pytest.mark.parametrize("name", sorted(BAD_CONFIGS))
+def test_bad_config_stops_before_any_job(name, tmp_path):
+    """A real (not dry) run with a bad value fails at once, naming the key, and writes nothing."""
+    text, message = BAD_CONFIGS[name]
+    outdir = tmp_path / "results"
+    bad = tmp_path / "bad.yaml"
+    bad.write_text(f"outdir: {outdir}\n{text}\n")
+    status, out = snakemake("--cores", "1", "--configfile", bad)
+    assert status != 0, out
+    assert message in out, out
+    assert "Traceback" not in out
+    assert not outdir.exists()
+
+
+def test_lint_passes():
+    status, out = snakemake("--lint")
+    assert status == 0, out
+    assert "Congratulations, your workflow is in a good condition!" in out, out
+
+
+def test_slurm_profile_sets_the_executor():
+    profile = yaml.safe_load((ROOT / "profiles" / "slurm" / "config.yaml").read_text())
+    assert profile["executor"] == "slurm"
+    assert "default-resources" in profile
+
+
+# A stand-in for the scatterlib CLI: it creates the files a command would write, nothing else,
+# so the workflow's bookkeeping is tested in seconds without the tracer or the fits.
+FAKE_SCATTERLIB = textwrap.dedent(
+    """\
+    #!{python}
+    import sys
+    from pathlib import Path
+
+    args = sys.argv[1:]
+    with open({calls!r}, "a") as log:
+        log.write(" ".join(args) + "\\n")
+    def after(flag):
+        return Path(args[args.index(flag) + 1]) if flag in args else None
+    if args[0] == "inspect":
+        print("valid file", args[1])
+    for flag in ("-o", "--figures", "--out-dir"):
+        path = after(flag)
+        if path is None:
+            continue
+        if flag == "-o":
+            path.parent.mkdir(parents=True, exist_ok=True)
+            path.write_text(" ".join(args))
+        else:
+            path.mkdir(parents=True, exist_ok=True)
+            (path / "figure.png").write_text("png")
+    """
+)
+
+
+@pytest.fixture
+def fake_cli(tmp_path):
+    bin_dir = tmp_path / "bin"
+    bin_dir.mkdir()
+    calls = tmp_path / "calls.txt"
+    exe = bin_dir / "scatterlib"
+    exe.write_text(FAKE_SCATTERLIB.format(python=sys.executable, calls=str(calls)))
+    exe.chmod(exe.stat().st_mode | stat.S_IEXEC)
+    env = {**os.environ, "PATH": f"{bin_dir}{os.pathsep}{os.environ['PATH']}"}
+    return env, calls
+
+
+def test_rerun_only_what_changed(tmp_path, fake_cli):
+    """A finished sweep runs nothing again; editing one g value reruns only its dependants."""
+    env, calls = fake_cli
+    outdir = tmp_path / "results"
+    small = tmp_path / "small.yaml"
+    base = (
+        f"outdir: {outdir}\n"
+        "pencil: {g: [0.0, 0.9], albedo: [0.5, 0.9], photons: 100, chunks: 2}\n"
+        "point: {g: [0.0, 0.9], albedo: [0.5], photons: 100, chunks: 3}\n"
+    )
+    small.write_text(base)
+    status, out = snakemake("--cores", "2", "--configfile", DEFAULT, small, env=env)
+    assert status == 0, out
+    lines = calls.read_text().splitlines()
+    simulate = [line for line in lines if line.startswith("simulate")]
+    assert len(simulate) == 4 * 2 + 2 * 3
+    # Chunks of one point: same seed, distinct chunk index, photons summing to the total.
+    chunks = [line for line in simulate if "--scene point --g=0 " in line]
+    assert sorted(re.search(r"--chunk (\d+)", c).group(1) for c in chunks) == ["0", "1", "2"]
+    assert sum(int(re.search(r"--photons (\d+)", c).group(1)) for c in chunks) == 100
+    assert len({re.search(r"--seed (\d+)", c).group(1) for c in chunks}) == 1
+    # Results laid out by scene, g and albedo.
+    assert (outdir / "pencil" / "g0.9_a0.5" / "sim.h5").is_file()
+    assert (outdir / "pencil" / "g0.9_a0.5" / "fits.h5").is_file()
+    assert (outdir / "point" / "g0_a0.5" / "chunks" / "chunk2.h5").is_file()
+    assert (outdir / "point" / "validation" / "g0.9").is_dir()
+    assert (outdir / "summary").is_dir()
+
+    # Finished: nothing to do.
+    status, out = snakemake("-n", "--configfile", DEFAULT, small, env=env)
+    assert status == 0, out
+    assert "Nothing to be done" in out, out
+
+    # One pencil g value changed: its points' jobs and the summary, nothing else.
+    small.write_text(base.replace("g: [0.0, 0.9], albedo: [0.5, 0.9]", "g: [0.0, 0.6], albedo: [0.5, 0.9]"))
+    status, out = snakemake("-n", "--configfile", DEFAULT, small, env=env)
+    assert status == 0, out
+    counts = job_counts(out)
+    assert counts == {
+        "simulate_chunk": 2 * 2,
+        "merge": 2,
+        "inspect": 2,
+        "fit": 2,
+        "validate_pencil": 2,
+        "summarize": 1,
+        "all": 1,
+        "total": 14,
+    }, out
+    assert "g0_a" not in "".join(line for line in out.splitlines() if line.startswith("    output:")), out

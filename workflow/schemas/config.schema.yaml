@@ -1,0 +1,167 @@
+$schema: "https://json-schema.org/draft/2020-12/schema"
+title: scatterlib sweep configuration
+description: >
+  Configuration of the scatterlib Snakemake workflow (config/config.yaml, config/ci.yaml).
+  Every key is documented in config/README.md. Unknown keys are errors, so a misspelt key
+  stops the run before any job.
+type: object
+additionalProperties: false
+required: [outdir, backend, seed, pencil, point, simulate, fit, validate, summarize, resources]
+
+$defs:
+  g_list:
+    description: Henyey-Greenstein anisotropy values, each strictly between -1 and 1.
+    type: array
+    minItems: 1
+    uniqueItems: true
+    items:
+      type: number
+      exclusiveMinimum: -1
+      exclusiveMaximum: 1
+  albedo_list:
+    description: single-scattering albedo values, each in [0, 1].
+    type: array
+    minItems: 1
+    uniqueItems: true
+    items:
+      type: number
+      minimum: 0
+      maximum: 1
+  scene:
+    type: object
+    additionalProperties: false
+    required: [enabled, g, albedo, photons, chunks]
+    properties:
+      enabled:
+        description: run this scene at all.
+        type: boolean
+      g:
+        $ref: "#/$defs/g_list"
+      albedo:
+        $ref: "#/$defs/albedo_list"
+      photons:
+        description: photons per (g, albedo) point, summed over all chunks.
+        type: integer
+        minimum: 1
+      chunks:
+        description: number of independent chunk jobs each point is split into.
+        type: integer
+        minimum: 1
+        maximum: 10000
+      scene_config:
+        description: optional scene/config YAML passed as `scatterlib simulate --config`.
+        type: [string, "null"]
+        default: null
+      set:
+        description: extra `--set key=value` overrides for `scatterlib simulate`.
+        type: object
+        default: {}
+        additionalProperties:
+          type: [string, number, boolean]
+  resource:
+    type: object
+    additionalProperties: false
+    required: [threads, mem_mb, runtime]
+    properties:
+      threads:
+        description: threads (cores) per job.
+        type: integer
+        minimum: 1
+      mem_mb:
+        description: memory per job in MB.
+        type: integer
+        minimum: 1
+      runtime:
+        description: wall-time limit per job in minutes.
+        type: integer
+        minimum: 1
+  extra_args:
+    description: extra command-line arguments appended verbatim to the command.
+    type: array
+    default: []
+    items:
+      type: string
+
+properties:
+  outdir:
+    description: root directory of all results, logs and benchmarks.
+    type: string
+    minLength: 1
+  backend:
+    description: tracer backend.
+    enum: [numba, opencl]
+  seed:
+    description: base random seed; chunk k of a point uses (seed, chunk=k).
+    type: integer
+    minimum: 0
+  pencil:
+    $ref: "#/$defs/scene"
+  point:
+    $ref: "#/$defs/scene"
+  simulate:
+    type: object
+    additionalProperties: false
+    required: [estimator, weighting]
+    properties:
+      estimator:
+        enum: [collision, track-length]
+      weighting:
+        enum: [implicit, analog]
+      batches:
+        description: number of batch means per chunk (null = the tracer's default).
+        type: [integer, "null"]
+        minimum: 2
+        default: null
+      cutoff_radius:
+        description: cut-off radius in mfp (null = the tracer's default).
+        type: [number, "null"]
+        exclusiveMinimum: 0
+        default: null
+  fit:
+    type: object
+    additionalProperties: false
+    required: [enabled]
+    properties:
+      enabled:
+        description: fit the lobe models to every pencil point.
+        type: boolean
+      args:
+        $ref: "#/$defs/extra_args"
+  validate:
+    type: object
+    additionalProperties: false
+    required: [enabled]
+    properties:
+      enabled:
+        description: make the validation figures and tables.
+        type: boolean
+      args:
+        $ref: "#/$defs/extra_args"
+  summarize:
+    type: object
+    additionalProperties: false
+    required: [enabled]
+    properties:
+      enabled:
+        description: build the sweep-wide summary tables and figures.
+        type: boolean
+      args:
+        $ref: "#/$defs/extra_args"
+  resources:
+    description: threads, memory and wall time per rule (used locally and by SLURM).
+    type: object
+    additionalProperties: false
+    required: [simulate, merge, inspect, fit, validate, summarize]
+    properties:
+      simulate:
+        $ref: "#/$defs/resource"
+      merge:
+        $ref: "#/$defs/resource"
+      inspect:
+        $ref: "#/$defs/resource"
+      fit:
+        $ref: "#/$defs/resource"
+      validate:
+        $ref: "#/$defs/resource"
+      summarize:
+        $ref: "#/$defs/resource"
