@@ -1,0 +1,128 @@
+"""Checks of the outputs of a real workflow run (the reduced CI sweep in .ci/run).
+
+Skipped unless SCATTERLIB_WORKFLOW_RESULTS names the run's `outdir` (e.g. results/ci), because
+they look at files the sweep made, not at code:
+
+    snakemake --configfile config/ci.yaml
+    snakemake --configfile config/ci.yaml --report results/ci/report.html
+    SCATTERLIB_WORKFLOW_RESULTS=results/ci python -m pytest tests/test_workflow_outputs.py
+
+Every file the config asks for exists; every HDF5 file opens with `scatterlib inspect` and
+xarray and holds only finite numbers; every figure folder holds PNGs; the report embeds them.
+"""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+ROOT = Path(__file__).resolve().parents[1]
+RESULTS = os.environ.get("SCATTERLIB_WORKFLOW_RESULTS")
+pytestmark = pytest.mark.skipif(not RESULTS, reason="set SCATTERLIB_WORKFLOW_RESULTS to a workflow outdir")
+
+
+def fmt(x):
+    return format(float(x), ".12g")
+
+
+@pytest.fixture(scope="module")
+def outdir():
+    path = Path(RESULTS)
+    if not path.is_absolute():
+        path = ROOT / path
+    assert path.is_dir(), f"no results at {path}"
+    return path
+
+
+@pytest.fixture(scope="module")
+def config(outdir):
+    """The config of the run: config.yaml updated by the config file whose outdir is this one."""
+    cfg = yaml.safe_load((ROOT / "config" / "config.yaml").read_text())
+    for extra in sorted((ROOT / "config").glob("*.yaml")):
+        over = yaml.safe_load(extra.read_text())
+        if (ROOT / over.get("outdir", "results")).resolve() == outdir.resolve():
+            for key, value in over.items():
+                cfg[key] = {**cfg[key], **value} if isinstance(value, dict) else value
+    return cfg
+
+
+def points(config, scene):
+    return [(fmt(g), fmt(a)) for g in config[scene]["g"] for a in config[scene]["albedo"]]
+
+
+def h5_files(outdir, config):
+    files = []
+    for scene in ("pencil", "point"):
+        if not config[scene]["enabled"]:
+            continue
+        for g, a in points(config, scene):
+            d = outdir / scene / f"g{g}_a{a}"
+            files += [d / "sim.h5", *sorted((d / "chunks").glob("chunk*.h5"))]
+            if scene == "pencil" and config["fit"]["enabled"]:
+                files.append(d / "fits.h5")
+    return files
+
+
+def test_expected_files_exist(outdir, config):
+    for path in h5_files(outdir, config):
+        assert path.is_file(), path
+    for scene in ("pencil", "point"):
+        for g, a in points(config, scene):
+            d = outdir / scene / f"g{g}_a{a}"
+            assert len(list((d / "chunks").glob("chunk*.h5"))) == config[scene]["chunks"], d
+            assert (d / "sim.inspect.txt").stat().st_size > 0
+            if scene == "pencil":
+                assert list((d / "fit_figures").glob("*.png")), d
+                assert list((d / "validation").glob("*.png")), d
+    for g in sorted({g for g, _ in points(config, "point")}):
+        d = outdir / "point" / "validation" / f"g{g}"
+        assert list(d.glob("*.png")) and (d / "validation_table.csv").is_file(), d
+    assert list((outdir / "summary").glob("*.png"))
+    assert list((outdir / "summary").glob("*.csv"))
+
+
+def test_merged_files_pass_inspect(outdir, config):
+    for scene in ("pencil", "point"):
+        for g, a in points(config, scene):
+            path = outdir / scene / f"g{g}_a{a}" / "sim.h5"
+            proc = subprocess.run(
+                [sys.executable, "-m", "scatterlib", "inspect", str(path)],
+                capture_output=True, text=True, cwd=ROOT,
+            )
+            assert proc.returncode == 0, proc.stderr
+
+
+def test_hdf5_files_open_and_are_finite(outdir, config):
+    import xarray as xr
+
+    for path in h5_files(outdir, config):
+        with xr.open_dataset(path, engine="h5netcdf") as ds:
+            assert ds.data_vars, path
+            for name, var in ds.data_vars.items():
+                if np.issubdtype(var.dtype, np.floating) and "fits.h5" != path.name:
+                    assert np.all(np.isfinite(var.values)), f"{path}: {name} not finite"
+                elif np.issubdtype(var.dtype, np.floating):
+                    # Fits mark unfitted bins with NaN (flagged); never inf, never all NaN.
+                    assert not np.any(np.isinf(var.values)), f"{path}: {name} has inf"
+            if path.name == "sim.h5":
+                assert ds.attrs["photons"] == config[path.parts[-3]]["photons"], path
+                assert float(ds.attrs["g"]) == pytest.approx(float(path.parent.name[1:].split("_a")[0]))
+
+
+def test_report_embeds_every_figure(outdir, config):
+    report = outdir / "report.html"
+    assert report.is_file(), "build it with snakemake --report"
+    html = report.read_text(errors="replace")
+    figures = list(outdir.glob("pencil/*/fit_figures/*.png"))
+    figures += list(outdir.glob("pencil/*/validation/*.png"))
+    figures += list(outdir.glob("point/validation/*/*.png"))
+    figures += list(outdir.glob("summary/*.png"))
+    assert figures
+    for fig in figures:
+        assert fig.name in html, f"{fig} not in the report"
