@@ -1,0 +1,71 @@
+"""Collisions per second of each scene and backend, with the full tally on.
+
+    python benchmarks/bench_tracer.py [--photons N] [--threads T] [--backends numba,opencl]
+                                      [--repeat R]
+
+Prints one line per (scene, backend, estimator, weighting): collisions per second (best of
+R runs after a warm-up that compiles the kernels) and the ratio to the first line, all
+measured in the same run (the machine is shared and noisy; compare ratios, not absolutes).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from scatterlib.config import make_config
+from scatterlib.errors import ScatterlibError
+from scatterlib.simulate import run_simulation
+
+CASES = [  # (scene, g, albedo, estimator, weighting, photon factor)
+    ("pencil", 0.9, 0.99, "collision", "implicit", 1.0),
+    ("pencil", 0.9, 0.99, "track-length", "implicit", 1.0),
+    ("pencil", 0.9, 0.99, "collision", "analog", 4.0),
+    ("point", 0.0, 0.9, "collision", "implicit", 10.0),
+    ("point", 0.0, 0.9, "track-length", "implicit", 10.0),
+]
+
+
+def rate(backend, scene, g, albedo, estimator, weighting, photons, threads, repeat):
+    best = 0.0
+    for _ in range(repeat):
+        cfg = make_config(scene=scene, g=g, albedo=albedo, photons=photons, seed=7,
+                          backend=backend, estimator=estimator, weighting=weighting,
+                          threads=threads, batches=32)
+        res = run_simulation(cfg)
+        best = max(best, res.attrs["events"] / res.attrs["trace_seconds"])
+    return best, res.attrs.get("device", "")
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--photons", type=float, default=1e5,
+                    help="photons of the pencil alpha=0.99 case (others scaled)")
+    ap.add_argument("--threads", type=int, default=0, help="numba threads (0: all)")
+    ap.add_argument("--backends", default="numba,opencl")
+    ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--cases", default="all", help="comma list of case numbers, or all")
+    args = ap.parse_args(argv)
+    cases = CASES if args.cases == "all" else [CASES[int(i)] for i in args.cases.split(",")]
+    ref = None
+    print(f"{'backend':8s} {'scene':7s} {'g':>5s} {'albedo':>6s} {'estimator':13s} "
+          f"{'weighting':9s} {'Mcoll/s':>8s} {'ratio':>6s}  device")
+    for backend in args.backends.split(","):
+        for scene, g, albedo, est, wt, fac in cases:
+            photons = int(args.photons * fac)
+            try:
+                # warm-up: compiles / builds the kernel
+                rate(backend, scene, g, albedo, est, wt, 1000, args.threads, 1)
+                r, dev = rate(backend, scene, g, albedo, est, wt, photons, args.threads,
+                              args.repeat)
+            except ScatterlibError as exc:
+                print(f"{backend:8s} {scene:7s} skipped: {exc}")
+                continue
+            ref = ref or r
+            print(f"{backend:8s} {scene:7s} {g:5.2f} {albedo:6.3f} {est:13s} {wt:9s} "
+                  f"{r / 1e6:8.2f} {r / ref:6.2f}  {dev}", flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,5 @@
+import sys
+
+from scatterlib.cli import main
+
+sys.exit(main())

@@ -1,0 +1,59 @@
+"""Command-line entry point: ``scatterlib <command> ...``.
+
+Each command lives in its own module under ``scatterlib/cli/`` and exposes
+``register(subparsers)``, which adds its parser and sets ``func`` (a callable
+taking the parsed arguments and returning an exit status).
+Every user error is raised as :class:`scatterlib.errors.ScatterlibError` and
+printed here as a single line; no traceback reaches the user.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+
+from scatterlib import __version__
+from scatterlib.errors import ScatterlibError
+
+# One module per command, in the order shown by --help.
+COMMANDS = [
+    "simulate",
+    "inspect",
+    "merge",
+    "fit",
+]
+
+
+class OneLineParser(argparse.ArgumentParser):
+    """ArgumentParser whose errors are one line, without the usage block."""
+
+    def error(self, message):  # noqa: D401 - argparse API
+        raise ScatterlibError(f"{self.prog}: {message}")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = OneLineParser(prog="scatterlib", description=__doc__.splitlines()[0])
+    parser.add_argument("--version", action="version", version=f"scatterlib {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=OneLineParser)
+    sub.required = True
+    for name in COMMANDS:
+        importlib.import_module(f"scatterlib.cli.{name}").register(sub)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    try:
+        args = build_parser().parse_args(argv)
+        status = args.func(args)
+    except ScatterlibError as exc:
+        print(f"scatterlib: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("scatterlib: interrupted; no output was written", file=sys.stderr)
+        return 130
+    return int(status or 0)
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

@@ -1,0 +1,28 @@
+"""``scatterlib merge``: combine chunk files of one configuration into one file."""
+
+from __future__ import annotations
+
+import sys
+
+
+def register(sub) -> None:
+    p = sub.add_parser("merge", help="combine chunk files (independent streams) into one",
+                       description="Combine simulation files of the same configuration and "
+                                   "distinct (seed, chunk) streams: photon-weighted means, "
+                                   "errors added in quadrature.")
+    p.add_argument("inputs", nargs="+", help="simulation HDF5 files")
+    p.add_argument("-o", "--output", required=True, help="merged HDF5 file")
+    p.set_defaults(func=run)
+
+
+def run(args) -> int:
+    from scatterlib.io import check_writable, read_result, write_result
+    from scatterlib.merge import merge_results
+
+    check_writable(args.output)
+    results = [read_result(p) for p in args.inputs]
+    merged = merge_results(results)
+    write_result(args.output, merged)
+    print(f"merge: {len(results)} files, {merged.attrs['photons']:.4g} photons -> "
+          f"{args.output}", file=sys.stderr)
+    return 0

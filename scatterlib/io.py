@@ -1,0 +1,126 @@
+"""HDF5 files of simulation results (h5py), written atomically; see docs/file-format.md.
+
+:func:`write_result` writes to a temporary file beside the target and renames it into
+place only when complete, so a failed or interrupted run never leaves a file at the output
+path. Coordinates are HDF5 dimension scales, so ``xarray.open_dataset(path,
+engine="h5netcdf")`` shows named dimensions. :func:`read_result` reads a file back into a
+:class:`~scatterlib.tally.Result`.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import tempfile
+from pathlib import Path
+
+import h5py
+import numpy as np
+
+from scatterlib.errors import ScatterlibError
+from scatterlib.grid import Axis
+from scatterlib.tally import Result, Tally
+
+FORMAT = "scatterlib-simulation"
+FORMAT_VERSION = 1
+
+
+def check_writable(path: str | Path) -> Path:
+    """Fail early, before any work, when the output cannot be created."""
+    p = Path(path)
+    parent = p.parent if str(p.parent) else Path(".")
+    if p.is_dir():
+        raise ScatterlibError(f"output {p} is a directory")
+    if not parent.is_dir():
+        raise ScatterlibError(f"cannot write {p}: directory {parent} does not exist")
+    if not os.access(parent, os.W_OK):
+        raise ScatterlibError(f"cannot write {p}: directory {parent} is not writable")
+    if p.exists() and not os.access(p, os.W_OK):
+        raise ScatterlibError(f"cannot write {p}: file is not writable")
+    return p
+
+
+@contextlib.contextmanager
+def atomic_h5(path: str | Path):
+    """Yield an open h5py.File on a temporary path; rename onto ``path`` on success only."""
+    p = check_writable(path)
+    fd, tmp = tempfile.mkstemp(prefix=f".{p.name}.", suffix=".tmp", dir=p.parent or ".")
+    os.close(fd)
+    try:
+        with h5py.File(tmp, "w") as f:
+            yield f
+        os.replace(tmp, p)
+    except BaseException:
+        with contextlib.suppress(OSError):
+            os.unlink(tmp)
+        raise
+
+
+def _scale(f: h5py.File, axis: Axis) -> None:
+    for name, values, long_name in ((axis.name, axis.centres, f"{axis.long_name} (bin centre)"),
+                                    (f"{axis.name}_edges", axis.edges,
+                                     f"{axis.long_name} (bin edges)")):
+        ds = f.create_dataset(name, data=values)
+        ds.make_scale(name)
+        ds.attrs["units"] = axis.units
+        ds.attrs["long_name"] = long_name
+
+
+def write_result(path: str | Path, result: Result) -> Path:
+    """Write ``result`` to ``path`` atomically and return the path."""
+    bad = [name for name, t in result.tallies.items()
+           if not (np.all(np.isfinite(t.values)) and np.all(np.isfinite(t.errors)))]
+    if bad:
+        raise ScatterlibError(f"non-finite values in tally {bad[0]}; nothing written")
+    with atomic_h5(path) as f:
+        f.attrs["format"] = FORMAT
+        f.attrs["format_version"] = FORMAT_VERSION
+        for k, v in result.attrs.items():
+            f.attrs[k] = int(v) if isinstance(v, bool) else v
+        for axis in result.axes.values():
+            _scale(f, axis)
+        for name, t in result.tallies.items():
+            for suffix, data, what in (("", t.values, t.long_name),
+                                       ("_err", t.errors, f"standard error of {name}")):
+                ds = f.create_dataset(name + suffix, data=data, compression="gzip",
+                                      compression_opts=1, shuffle=True)
+                for i, dim in enumerate(t.dims):
+                    ds.dims[i].attach_scale(f[dim])
+                ds.attrs["units"] = t.units
+                ds.attrs["long_name"] = what
+    return Path(path)
+
+
+def _decode(v):
+    if isinstance(v, bytes):
+        return v.decode()
+    if isinstance(v, np.generic):
+        return v.item()
+    return v
+
+
+def read_result(path: str | Path) -> Result:
+    """Read a simulation file; a one-line ScatterlibError for anything else."""
+    p = Path(path)
+    if not p.is_file():
+        raise ScatterlibError(f"no such file: {p}")
+    try:
+        f = h5py.File(p, "r")
+    except OSError:
+        raise ScatterlibError(f"{p} is not an HDF5 file") from None
+    with f:
+        if _decode(f.attrs.get("format")) != FORMAT:
+            raise ScatterlibError(f"{p} is not a scatterlib simulation file")
+        attrs = {k: _decode(v) for k, v in f.attrs.items()}
+        axis_names = [n for n in ("rho", "z", "theta", "phi", "r") if n in f]
+        axes = {n: Axis(n, f[f"{n}_edges"][()], _decode(f[n].attrs["units"]),
+                        _decode(f[n].attrs["long_name"]).replace(" (bin centre)", ""))
+                for n in axis_names}
+        tallies = {}
+        for name, ds in f.items():
+            if name in axes or name.endswith("_edges") or name.endswith("_err"):
+                continue
+            dims = tuple(ds.dims[i][0].name.lstrip("/") for i in range(ds.ndim))
+            tallies[name] = Tally(ds[()], f[name + "_err"][()], dims,
+                                  _decode(ds.attrs["units"]), _decode(ds.attrs["long_name"]))
+    return Result(tallies=tallies, axes=axes, attrs=attrs)

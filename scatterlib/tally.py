@@ -1,0 +1,123 @@
+"""From raw batch sums to normalised tallies with standard errors (physics.md section 3).
+
+Backends hand each finished batch to :class:`BatchAccumulator` in batch order; it keeps,
+per bin, the sum of batch totals and the sum of squared batch means (float64), and per
+scalar the per-photon sums and sums of squares. :func:`finalize` turns them into bin
+averages per unit source power (fluence: sum / (N V), radiance: sum / (N V dOmega)) and
+1-sigma standard errors: batch means for the bins, per-photon variance for the scalars.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from scatterlib.config import SimConfig
+from scatterlib.grid import axes_for, cylinder_volumes, shell_volumes, solid_angles
+from scatterlib.kernel_params import (
+    NSC, NTAL, SCALAR_NAMES, T_FLUENCE, T_IRR1, T_IRR2, T_UNCOLLIDED,
+)
+
+
+@dataclass
+class Tally:
+    """One named data set with its standard error and metadata."""
+
+    values: np.ndarray
+    errors: np.ndarray
+    dims: tuple[str, ...]
+    units: str
+    long_name: str
+
+
+@dataclass
+class Result:
+    """What a simulation produces: tallies, axes and root attributes (see docs/file-format.md)."""
+
+    tallies: dict[str, Tally]
+    axes: dict  # name -> scatterlib.grid.Axis
+    attrs: dict = field(default_factory=dict)
+
+
+class BatchAccumulator:
+    """Accumulate finished batches (in batch order, so results are bitwise reproducible)."""
+
+    def __init__(self, n_space: int, n_rad: int):
+        self.tal_sum = np.zeros((NTAL, n_space))
+        self.tal_sq = np.zeros((NTAL, n_space))
+        self.rad_sum = np.zeros(n_rad)
+        self.rad_sq = np.zeros(n_rad)
+        self.sc_sum = np.zeros(NSC)
+        self.sc_sq = np.zeros(NSC)
+        self.photons = 0
+        self.batches = 0
+        self.events = 0
+
+    def add(self, n: int, tal: np.ndarray, rad: np.ndarray, sc: np.ndarray, events: int) -> None:
+        """Add one batch of ``n`` photons: raw tally sums and per-photon scalar sums/squares."""
+        self.tal_sum += tal
+        self.tal_sq += (tal / n) ** 2
+        if rad.size:
+            self.rad_sum += rad
+            self.rad_sq += (rad / n) ** 2
+        self.sc_sum += sc[0]
+        self.sc_sq += sc[1]
+        self.photons += n
+        self.batches += 1
+        self.events += int(events)
+
+
+def batch_mean_error(total: np.ndarray, sq_means: np.ndarray, photons: int, batches: int):
+    """Per-photon mean and its standard error from batch totals (batch-means method)."""
+    mean = total / photons
+    var = (sq_means - batches * mean ** 2) / (batches * (batches - 1))
+    return mean, np.sqrt(np.maximum(var, 0.0))
+
+
+def photon_mean_error(total: np.ndarray, sq: np.ndarray, photons: int):
+    """Mean over photons and its standard error from per-photon sums of squares."""
+    mean = total / photons
+    var = (sq / photons - mean ** 2) / max(photons - 1, 1)
+    return mean, np.sqrt(np.maximum(var, 0.0))
+
+
+def finalize(cfg: SimConfig, acc: BatchAccumulator) -> Result:
+    """Normalise accumulated sums into the named tallies of ``cfg.scene``."""
+    axes = axes_for(cfg.scene, cfg.grid)
+    n, nb = acc.photons, acc.batches
+    tal, tal_err = batch_mean_error(acc.tal_sum, acc.tal_sq, n, nb)
+    tallies: dict[str, Tally] = {}
+    if cfg.scene == "pencil":
+        shape = (axes["rho"].size, axes["z"].size)
+        vol = cylinder_volumes(axes["rho"].edges, axes["z"].edges)
+
+        def spatial(row, units, long_name):
+            return Tally(tal[row].reshape(shape) / vol, tal_err[row].reshape(shape) / vol,
+                         ("rho", "z"), units, long_name)
+
+        unc = "" if cfg.include_uncollided else ", uncollided beam excluded"
+        rad, rad_err = batch_mean_error(acc.rad_sum, acc.rad_sq, n, nb)
+        dom = solid_angles(axes["theta"].edges, axes["phi"].edges)
+        norm = vol[:, :, None, None] * dom[None, None, :, :]
+        rshape = shape + dom.shape
+        tallies["radiance"] = Tally(rad.reshape(rshape) / norm, rad_err.reshape(rshape) / norm,
+                                    ("rho", "z", "theta", "phi"), "mfp^-2 sr^-1",
+                                    f"bin-averaged scattered radiance{unc}")
+        tallies["fluence"] = spatial(T_FLUENCE, "mfp^-2", "bin-averaged fluence (all light)")
+        tallies["fluence_uncollided"] = spatial(T_UNCOLLIDED, "mfp^-2",
+                                                "uncollided-beam part of the fluence")
+        tallies["irradiance_rho"] = spatial(T_IRR1, "mfp^-2", "vector irradiance, rho component")
+        tallies["irradiance_z"] = spatial(T_IRR2, "mfp^-2", "vector irradiance, z component")
+    else:
+        vol = shell_volumes(axes["r"].edges)
+        tallies["fluence"] = Tally(tal[T_FLUENCE] / vol, tal_err[T_FLUENCE] / vol, ("r",),
+                                   "mfp^-2", "shell-averaged fluence")
+        tallies["irradiance_r"] = Tally(tal[T_IRR1] / vol, tal_err[T_IRR1] / vol, ("r",),
+                                        "mfp^-2", "shell-averaged radial vector irradiance")
+    sc, sc_err = photon_mean_error(acc.sc_sum, acc.sc_sq, n)
+    attrs: dict = {"photons": n, "batches": nb, "events": acc.events}
+    for name, v, e in zip(SCALAR_NAMES, sc, sc_err):
+        attrs[name] = float(v)
+        attrs[f"{name}_err"] = float(e)
+    return Result(tallies=tallies, axes=axes, attrs=attrs)

@@ -1,0 +1,66 @@
+"""Energy balance and estimator consistency.
+
+- Point scene: the integral of sigma_a phi over the shells plus the weight absorbed outside
+  the grid plus the escaped weight is 1 (within 4 sigma; false alarm 6e-5 per case). With
+  implicit capture and the collision estimator the grid part equals the absorbed weight inside
+  the grid exactly, photon by photon.
+- The track-length and collision estimators of fluence, and analog and implicit weighting,
+  agree bin by bin: chi-square of the difference over the bins below the 0.9999 quantile of
+  chi2(dof) (false alarm 1e-4 per comparison; errors are batch-means estimates with 31 dof,
+  whose inflation of chi2 by about 7 % is allowed for by using the quantile of
+  dof * F(dof, 31) instead).
+"""
+
+import numpy as np
+import pytest
+from scipy import stats
+
+from scatterlib.cli.inspect import grid_absorption
+from tests.conftest import simulate
+
+
+@pytest.mark.parametrize("albedo,g", [(0.5, 0.0), (0.9, 0.5), (0.99, 0.0)])
+def test_point_energy_balance(albedo, g, backend):
+    res = simulate(scene="point", albedo=albedo, g=g, photons=100_000, seed=5, backend=backend)
+    a = res.attrs
+    grid = grid_absorption(res)
+    assert grid == pytest.approx(a["absorbed"] - a["absorbed_outside_grid"], rel=1e-9)
+    total = grid + a["absorbed_outside_grid"] + a["escaped"]
+    err = np.hypot(a["absorbed_err"], a["escaped_err"])
+    assert abs(total - 1) < 4 * err + 1e-12
+
+
+def chi2_agree(t1, t2, nbatches=32):
+    """chi2 of the difference of two independent tallies over bins with signal in both."""
+    v1, e1, v2, e2 = t1.values, t1.errors, t2.values, t2.errors
+    m = (e1 > 0) & (e2 > 0)
+    chi2 = float(np.sum((v1[m] - v2[m]) ** 2 / (e1[m] ** 2 + e2[m] ** 2)))
+    dof = int(m.sum())
+    limit = dof * stats.f.ppf(0.9999, dof, nbatches - 1)
+    return chi2, dof, limit
+
+
+@pytest.mark.parametrize("scene,albedo,g", [("point", 0.9, 0.0), ("pencil", 0.9, 0.9),
+                                             ("point", 0.5, -0.7)])
+def test_track_length_agrees_with_collision(scene, albedo, g, backend):
+    kw = dict(scene=scene, albedo=albedo, g=g, photons=60_000, backend=backend,
+              grid={"n_theta": 2, "n_phi": 2} if scene == "pencil" else {})
+    coll = simulate(seed=21, estimator="collision", **kw)
+    track = simulate(seed=22, estimator="track-length", **kw)
+    chi2, dof, limit = chi2_agree(coll.tallies["fluence"], track.tallies["fluence"])
+    assert chi2 < limit, (chi2, dof)
+    # the point of the track-length estimator: smaller errors (same photon count)
+    et, ec = track.tallies["fluence"].errors, coll.tallies["fluence"].errors
+    m = (et > 0) & (ec > 0)
+    assert np.median(et[m] / ec[m]) < 1.0
+
+
+@pytest.mark.parametrize("scene,albedo,g", [("point", 0.5, 0.0), ("pencil", 0.9, 0.5)])
+def test_analog_agrees_with_implicit(scene, albedo, g, backend):
+    kw = dict(scene=scene, albedo=albedo, g=g, photons=100_000, backend=backend,
+              grid={"n_theta": 4, "n_phi": 4} if scene == "pencil" else {})
+    imp = simulate(seed=31, weighting="implicit", **kw)
+    ana = simulate(seed=32, weighting="analog", **kw)
+    for name in imp.tallies:
+        chi2, dof, limit = chi2_agree(imp.tallies[name], ana.tallies[name])
+        assert chi2 < limit, (name, chi2, dof)
