@@ -1,0 +1,106 @@
+"""``scatterlib fit IN.h5 -o FITS.h5``: lobe models fitted in every (rho, z) bin."""
+
+from __future__ import annotations
+
+import os
+import sys
+import time
+
+from scatterlib.errors import ScatterlibError
+
+HELP = "fit spherical Gaussian and double exponential lobes to a pencil simulation's radiance"
+
+
+def _csv(kind, choices):
+    def parse(text):
+        items = tuple(s.strip() for s in text.split(",") if s.strip())
+        bad = [s for s in items if s not in choices]
+        if not items or bad:
+            raise ScatterlibError(f"--{kind}: expected a comma list of {', '.join(choices)}, got {text!r}")
+        return items
+
+    return parse
+
+
+def _pair(text):
+    try:
+        a, b = (int(s) for s in text.split(","))
+    except ValueError:
+        raise ScatterlibError(f"expected two integers 'I,J', got {text!r}") from None
+    return a, b
+
+
+def register(subparsers):
+    p = subparsers.add_parser("fit", help=HELP, description=HELP + ". See docs/lobes.md.")
+    p.add_argument("input", metavar="IN.h5", help="pencil simulation file (scatterlib simulate)")
+    p.add_argument("-o", "--output", required=True, metavar="FITS.h5", help="output HDF5 file (written atomically)")
+    p.add_argument("--figures", metavar="DIR", help="also write the figures (PNG and PDF) to DIR")
+    p.add_argument("--models", default="sg,de", type=_csv("models", ("sg", "de")), help="models to fit (default sg,de)")
+    p.add_argument("--variants", default="fixed,free", type=_csv("variants", ("fixed", "free")),
+                   help="lobe axis from the seed estimate (fixed) and/or fitted (free); default both")
+    p.add_argument("--subsamples", type=int, default=3, metavar="N",
+                   help="N x N points per angular bin for the bin-averaged models (default 3)")
+    p.add_argument("--zero-bins", choices=("floor", "exclude"), default="floor",
+                   help="zero-count bins: sigma floor of one count (default) or excluded")
+    p.add_argument("--residuals", choices=("linear", "log"), default="linear",
+                   help="least-squares residual space (default linear, sigma-weighted)")
+    p.add_argument("--min-nonzero", type=int, default=10, metavar="N",
+                   help="fit a bin only if at least N angular bins have counts (default 10)")
+    p.add_argument("--min-snr", type=float, default=5.0, help="... and its total S/N is at least this (default 5)")
+    p.add_argument("--mcmc", choices=("default", "all", "none", "list"), default="default",
+                   help="bins that get emcee: default = coarse sub-grid + figure bins; list = only --mcmc-bin")
+    p.add_argument("--mcmc-stride", type=_pair, default=(3, 4), metavar="SR,SZ",
+                   help="sub-grid of the default MCMC bins: every SR-th rho and SZ-th z bin (default 3,4)")
+    p.add_argument("--mcmc-bin", type=_pair, action="append", default=[], metavar="I,J",
+                   help="also run MCMC in bin (rho index I, z index J); repeatable")
+    p.add_argument("--mcmc-variants", default="fixed,free", type=_csv("mcmc-variants", ("fixed", "free")),
+                   help="variants that get MCMC (default fixed,free)")
+    p.add_argument("--mcmc-ntau", type=float, default=50.0, help="chain length in autocorrelation times (default 50)")
+    p.add_argument("--mcmc-max-steps", type=int, default=10000, help="step budget per chain (default 10000)")
+    p.add_argument("--mcmc-walkers", type=int, default=0, help="walkers (default 2 x parameters + 4, >= 8)")
+    p.add_argument("--seed", type=int, default=0, help="base seed of the MCMC (default 0)")
+    p.add_argument("--jobs", type=int, default=os.cpu_count() or 1, help="worker processes (default: all cores)")
+    p.add_argument("-q", "--quiet", action="store_true", help="no progress on stderr")
+    p.set_defaults(func=run)
+
+
+def run(args) -> int:
+    from scatterlib.lobes import fitfile
+    from scatterlib.lobes import mcmc as MC
+    from scatterlib.lobes import pipeline as P
+
+    if os.path.abspath(args.input) == os.path.abspath(args.output):
+        raise ScatterlibError("the output file must differ from the input file")
+    out_dir = os.path.dirname(os.path.abspath(args.output))
+    if not os.path.isdir(out_dir):
+        raise ScatterlibError(f"output folder does not exist: {out_dir}")
+    if args.mcmc_walkers and args.mcmc_walkers < 8:
+        raise ScatterlibError("--mcmc-walkers must be >= 8")
+    settings = P.FitSettings(
+        models=args.models, variants=args.variants, n_sub=args.subsamples, zero_bins=args.zero_bins,
+        residuals=args.residuals, min_nonzero=args.min_nonzero, min_snr=args.min_snr, mcmc=args.mcmc,
+        mcmc_stride=args.mcmc_stride, mcmc_bins=tuple(args.mcmc_bin),
+        mcmc_variants=tuple(v for v in args.mcmc_variants if v in args.variants),
+        mcmc_settings=MC.McmcSettings(n_walkers=args.mcmc_walkers, n_tau=args.mcmc_ntau,
+                                      max_steps=args.mcmc_max_steps),
+        seed=args.seed, jobs=args.jobs,
+    )
+    settings.validate()
+    t0 = time.perf_counter()
+    sim = P.read_simulation(args.input)
+    extra = ()
+    if settings.mcmc == "default":
+        from scatterlib.lobes.figures import figure_bins
+
+        extra = figure_bins(sim.rho, sim.z).all_bins()
+    maps = P.fit_all(sim, settings, extra_mcmc=extra, progress=not args.quiet)
+    fitfile.write(maps, args.output)
+    if not args.quiet:
+        print(f"fit: wrote {args.output} ({time.perf_counter() - t0:.0f} s)", file=sys.stderr)
+    if args.figures:
+        from scatterlib.lobes.figures import make_figures
+
+        paths = make_figures(args.input, args.output, args.figures, n_sub=settings.n_sub)
+        if not args.quiet:
+            print(f"fit: wrote {len(paths)} figures to {args.figures}", file=sys.stderr)
+    return 0

@@ -1,0 +1,406 @@
+"""Figures of the lobe fits (seed report Figs. 4.5, 4.6, 4.8, 4.9, 4.10 and diagnostics).
+
+Every figure is written as PNG and PDF. Data in the phi = 0 plane are the two
+phi bins next to phi = 0 (the "phi = 0" side, theta_s = theta) and next to
+phi = pi (theta_s = -theta); models are shown as their averages over the same
+bins, exactly what the fit compared.
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import forward as F
+from .data import AngularGrid
+
+BLUE, ORANGE, GREEN = "tab:blue", "tab:orange", "tab:green"
+
+
+def _nearest(arr, v):
+    return int(np.argmin(np.abs(np.asarray(arr) - v)))
+
+
+@dataclass
+class FigureBins:
+    lobes: list  # bins of the lobe maps (Figs. 4.5 / 4.10)
+    profiles: list  # three bins of Fig. 4.8
+    flatten: tuple  # Fig. 4.6 bin
+    corner: tuple
+
+    def all_bins(self):
+        out = list(dict.fromkeys(list(self.lobes) + list(self.profiles) + [self.flatten, self.corner]))
+        return tuple(out)
+
+
+def figure_bins(rho, z) -> FigureBins:
+    """Bins shown in the figures: lobes every ~0.75 mfp, the seed's Fig. 4.8 and 4.6 locations."""
+    rho, z = np.asarray(rho), np.asarray(z)
+    rs = sorted({_nearest(rho, r) for r in np.arange(rho.min(), rho.max() + 1e-9, 0.7)} | {len(rho) - 1})
+    zs = sorted({_nearest(z, v) for v in np.arange(z.min(), z.max() + 1e-9, 0.75)} | {len(z) - 1})
+    lobes = [(i, j) for i in rs for j in zs]
+    profiles = [(_nearest(rho, 0.0), _nearest(z, 2.9)), (_nearest(rho, 1.5), _nearest(z, -1.1)),
+                (_nearest(rho, 1.5), _nearest(z, 2.9))]
+    flatten = (_nearest(rho, 0.075), _nearest(z, 0.0))
+    corner = (_nearest(rho, 0.5), _nearest(z, 0.5))
+    return FigureBins(lobes, profiles, flatten, corner)
+
+
+def _save(fig, outdir, name, paths):
+    for ext in ("png", "pdf"):
+        p = os.path.join(outdir, f"{name}.{ext}")
+        fig.savefig(p, dpi=130, bbox_inches="tight")
+        paths.append(p)
+    import matplotlib.pyplot as plt
+
+    plt.close(fig)
+
+
+class _Ctx:
+    """Simulation + fits, with helpers to evaluate the fitted models in any bin."""
+
+    def __init__(self, sim_path, fit_path, n_sub):
+        import xarray as xr
+
+        from .pipeline import read_simulation
+
+        self.sim = read_simulation(sim_path)
+        self.ds = xr.open_dataset(fit_path, engine="h5netcdf").load()
+        self.grid = AngularGrid(self.sim.theta_edges, self.sim.phi_edges, n_sub)
+        g = self.grid
+        # phi bins next to 0 and next to pi
+        pc = g.phi_centre
+        self.k0 = [int(np.argmin(np.abs(np.angle(np.exp(1j * pc))))),
+                   int(np.argmin(np.abs(np.angle(np.exp(1j * (pc - 2 * np.pi))))))]
+        d0 = np.abs(np.angle(np.exp(1j * pc)))
+        self.k0 = list(np.argsort(d0)[:2])
+        dpi = np.abs(np.angle(np.exp(1j * (pc - np.pi))))
+        self.kpi = list(np.argsort(dpi)[:2])
+
+    def has(self, key):
+        return f"{key}_status" in self.ds
+
+    def params(self, key, i, j):
+        spec = F.ModelSpec(*key.split("_"))
+        x = np.array([float(self.ds[f"{key}_{n}"].values[i, j]) for n in spec.param_names])
+        tp = float(self.ds[f"{key}_theta_p"].values[i, j])
+        return spec, x, tp
+
+    def model_grid(self, key, i, j):
+        """Bin-averaged model on the full (theta, phi) grid (unscaled), or None."""
+        if not self.has(key):
+            return None
+        spec, x, tp = self.params(key, i, j)
+        if not np.all(np.isfinite(x)):
+            return None
+        geom = F.Geometry(self.grid, tp if spec.variant == "fixed" else None)
+        return self.grid.unfold(F.predict(spec, x[None], geom)[0])
+
+    def plane(self, arr):
+        """(theta_s, values) in the phi = 0 plane from a (theta, phi) array; theta_s in (-pi, pi)."""
+        tc = self.grid.theta_centre
+        a0 = np.mean(arr[:, self.k0], axis=1)
+        api = np.mean(arr[:, self.kpi], axis=1)
+        th = np.concatenate([-tc[::-1], tc])
+        return th, np.concatenate([api[::-1], a0])
+
+
+def _models(ctx, variant="fixed"):
+    return [(k, lab, c) for k, lab, c in ((f"sg_{variant}", "SG", ORANGE), (f"de_{variant}", "DE", GREEN)) if ctx.has(k)]
+
+
+def fig_lobes(ctx, bins, outdir, paths, variant="fixed"):
+    """Seed Figs. 4.5 / 4.10: lobes in the phi = 0 plane at their (rho, z) positions."""
+    import matplotlib.pyplot as plt
+
+    rho, z = ctx.sim.rho, ctx.sim.z
+    fig, axes = plt.subplots(1, 2, figsize=(11, 7), sharey=True)
+    size = 0.3
+    for ax, power, title in ((axes[0], 1.0, "(a) true shape, each lobe scaled"),
+                             (axes[1], 0.25, r"(b) $L^{1/4}$, each lobe scaled")):
+        for (i, j) in bins:
+            L = ctx.sim.radiance[i, j]
+            if not np.any(L > 0):
+                continue
+            curves = [("simulation", BLUE, L)]
+            for key, lab, c in _models(ctx, variant):
+                m = ctx.model_grid(key, i, j)
+                if m is not None:
+                    curves.append((lab, c, m))
+            th, v = ctx.plane(L)
+            k = size / max(np.max(v) ** power, 1e-300)
+            for lab, c, arr in curves:
+                th, v = ctx.plane(arr)
+                r = k * np.clip(v, 0, None) ** power
+                xs = np.concatenate([rho[i] + r * np.sin(th), [rho[i] + r[0] * np.sin(th[0])]])
+                ys = np.concatenate([z[j] + r * np.cos(th), [z[j] + r[0] * np.cos(th[0])]])
+                ax.plot(xs, ys, color=c, lw=1.2 if lab == "simulation" else 1.0,
+                        ls="-" if lab == "simulation" else "--", label=lab if (i, j) == bins[0] else None)
+            ax.plot(rho[i], z[j], "k.", ms=3)
+        ax.annotate("", xy=(0, 0.4), xytext=(0, -0.6),
+                    arrowprops=dict(arrowstyle="-|>", color="darkorange", lw=2))
+        ax.set_title(title)
+        ax.set_xlabel(r"$\rho$ (mfp)  [lobe: $\phi=0$ to the right, $\phi=\pi$ to the left]")
+        ax.set_aspect("equal")
+        ax.grid(alpha=0.3)
+    axes[0].set_ylabel("z (mfp)")
+    axes[0].legend(loc="lower right", fontsize=8, title=f"axis: {variant}")
+    fig.suptitle(r"Radiance lobes in the $\phi=0$ plane (beam: orange arrow, along +z from the origin)")
+    _save(fig, outdir, f"lobes_{variant}", paths)
+
+
+def fig_profiles(ctx, bins, outdir, paths):
+    """Seed Fig. 4.8: log L against theta and against 1 - cos(theta - theta0)."""
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(len(bins), 2, figsize=(10, 3.2 * len(bins)))
+    axes = np.atleast_2d(axes)
+    for row, (i, j) in enumerate(bins):
+        L, E = ctx.sim.radiance[i, j], ctx.sim.radiance_err[i, j]
+        th, v = ctx.plane(L)
+        _, e = ctx.plane(E)
+        theta0 = th[np.argmax(v)]
+        key0 = "de_fixed" if ctx.has("de_fixed") else None
+        pos = v > 0
+        for col in range(2):
+            ax = axes[row, col]
+            xd = th if col == 0 else 1 - np.cos(th - theta0)
+            ax.errorbar(xd[pos], v[pos], yerr=np.minimum(e[pos], 0.999 * v[pos]), fmt=".", ms=3,
+                        color=BLUE, label="simulation", elinewidth=0.6)
+            for variant, ls in (("fixed", "-"), ("free", ":")):
+                for key, lab, c in _models(ctx, variant):
+                    m = ctx.model_grid(key, i, j)
+                    if m is None:
+                        continue
+                    _, mv = ctx.plane(m)
+                    order = np.argsort(xd)
+                    if col == 1:  # two branches (either side of theta0): plot as points
+                        ax.plot(xd, mv, ls="none", marker="x" if variant == "fixed" else "+", ms=3, color=c,
+                                label=f"{lab} ({variant} axis)")
+                    else:
+                        ax.plot(xd[order], mv[order], ls=ls, color=c, label=f"{lab} ({variant} axis)")
+            ax.set_yscale("log")
+            ax.set_ylabel(r"L (mfp$^{-2}$ sr$^{-1}$)")
+            ax.set_xlabel(r"$\theta_s$ (rad; $\phi=\pi$ side negative)" if col == 0 else r"$1-\cos(\theta_s-\theta_0)$")
+            ax.grid(alpha=0.3)
+            ax.set_title(rf"$\rho$ = {ctx.sim.rho[i]:.2f}, z = {ctx.sim.z[j]:.2f} mfp" +
+                         (rf", $\theta_0$ = {theta0:.2f}" if col == 1 else ""), fontsize=9)
+        del key0
+    axes[0, 0].legend(fontsize=7)
+    fig.suptitle(r"Lobes in the $\phi=0$ plane on a log scale (seed Fig. 4.8); zero-count bins not shown")
+    fig.tight_layout()
+    _save(fig, outdir, "profiles", paths)
+
+
+def _pmap(ax, ctx, arr, label, cmap="viridis", robust=True, log=False, diverging=False, arrows=None):
+    import matplotlib.pyplot as plt
+    from matplotlib.colors import LogNorm, TwoSlopeNorm
+
+    re, ze = ctx.sim.rho_edges, ctx.sim.z_edges
+    a = np.array(arr, float).T
+    fin = np.isfinite(a)
+    norm = None
+    if log:
+        fin &= a > 0
+    if np.any(fin):
+        lo, hi = (np.percentile(a[fin], [2, 98]) if robust else (a[fin].min(), a[fin].max()))
+        if log:
+            norm = LogNorm(max(lo, 1e-300), max(hi, lo * 1.0001))
+        elif diverging:
+            lim = max(abs(lo), abs(hi), 1e-12)
+            norm = TwoSlopeNorm(0, -lim, lim)
+        else:
+            norm = plt.Normalize(lo, hi if hi > lo else lo + 1e-12)
+    pm = ax.pcolormesh(re, ze, np.where(fin, a, np.nan), cmap=cmap, norm=norm, shading="flat")
+    plt.colorbar(pm, ax=ax, label=label, shrink=0.85)
+    if arrows is not None:
+        rr, zz = np.meshgrid(ctx.sim.rho, ctx.sim.z)
+        t = np.array(arrows, float).T
+        ax.quiver(rr, zz, np.sin(t), np.cos(t), color="w", scale=30, width=0.004, pivot="mid")
+    ax.annotate("", xy=(0, 0.4), xytext=(0, -0.6), arrowprops=dict(arrowstyle="-|>", color="darkorange", lw=2))
+    ax.set_xlabel(r"$\rho$ (mfp)")
+    ax.set_ylabel("z (mfp)")
+    ax.set_aspect("equal")
+
+
+def fig_params(ctx, outdir, paths, variant="fixed"):
+    """Seed Fig. 4.9: parameter maps with their least-squares uncertainty maps."""
+    import matplotlib.pyplot as plt
+
+    ds = ctx.ds
+    for model in ("sg", "de"):
+        key = f"{model}_{variant}"
+        if not ctx.has(key):
+            continue
+        if model == "sg":
+            panels = [("log_mu", r"$\log\mu$ (ln mfp$^{-2}$sr$^{-1}$)", False), ("lambda", r"$\lambda$", True),
+                      ("theta_p", r"$\theta_p$ (rad)", False)]
+        else:
+            panels = [("log_a", r"$\log a$ (ln mfp$^{-2}$sr$^{-1}$)", False), ("beta", r"$\beta$", False),
+                      ("gamma", r"$\gamma$", False), ("log_m", r"$\log M$ (peak)", False),
+                      ("kappa", r"$\kappa=-\beta\gamma$", False), ("theta_p", r"$\theta_p$ (rad)", False)]
+        n = len(panels)
+        fig, axes = plt.subplots(2, n, figsize=(3.3 * n, 9))
+        for c, (name, label, log) in enumerate(panels):
+            v = ds[f"{key}_{name}"].values
+            arrows = ds[f"{key}_theta_p"].values if name == "theta_p" else None
+            _pmap(axes[0, c], ctx, v, label, log=log, arrows=arrows)
+            axes[0, c].set_title(f"{model.upper()} {name}", fontsize=9)
+            ev = ds[f"{key}_{name}_err"].values
+            if name == "theta_p" and variant == "fixed":
+                axes[1, c].set_axis_off()
+                axes[1, c].text(0.5, 0.5, "fixed axis\n(no fit error)", ha="center", transform=axes[1, c].transAxes)
+                continue
+            _pmap(axes[1, c], ctx, ev, "1-sigma (LSQ)", cmap="magma", log=True)
+            axes[1, c].set_title(f"uncertainty of {name}", fontsize=9)
+        fig.suptitle(f"{model.upper()} parameters ({variant} axis), least squares; top: values, bottom: errors "
+                     "(colour range 2-98 %)")
+        fig.tight_layout()
+        _save(fig, outdir, f"params_{key}", paths)
+
+
+def fig_chi2(ctx, outdir, paths, variant="fixed"):
+    """Reduced chi^2 of SG and DE, and their ratio (where each model wins)."""
+    import matplotlib.pyplot as plt
+
+    ds = ctx.ds
+    a, b = f"sg_{variant}", f"de_{variant}"
+    if not (ctx.has(a) and ctx.has(b)):
+        return
+    ca, cb = ds[f"{a}_chi2_red"].values, ds[f"{b}_chi2_red"].values
+    fig, axes = plt.subplots(1, 3, figsize=(12, 6))
+    _pmap(axes[0], ctx, ca, r"$\chi^2_\nu$ SG", log=True, robust=False, cmap="magma")
+    _pmap(axes[1], ctx, cb, r"$\chi^2_\nu$ DE", log=True, robust=False, cmap="magma")
+    with np.errstate(divide="ignore", invalid="ignore"):
+        r = np.log10(ca / cb)
+    _pmap(axes[2], ctx, r, r"$\log_{10}(\chi^2_{\nu,SG}/\chi^2_{\nu,DE})$ (>0: DE better)", cmap="RdBu_r",
+          robust=False, diverging=True)
+    for ax, t in zip(axes, ("SG", "DE", "SG vs DE")):
+        ax.set_title(t)
+    fin = np.isfinite(r)
+    fig.suptitle(f"Reduced chi^2 ({variant} axis): DE better in {int(np.sum(r[fin] > 0))} of {int(fin.sum())} bins")
+    fig.tight_layout()
+    _save(fig, outdir, f"chi2_sg_vs_de_{variant}", paths)
+
+
+def _sample_grid(ctx, arr, omega):
+    """Value of the (theta, phi) bin containing each direction omega[..., 3] (nearest-bin lookup)."""
+    g = ctx.grid
+    th = np.arccos(np.clip(omega[..., 2], -1, 1))
+    ph = np.mod(np.arctan2(omega[..., 1], omega[..., 0]), 2 * np.pi)
+    it = np.clip(np.searchsorted(g.theta_edges, th) - 1, 0, g.n_theta - 1)
+    ip = np.clip(np.searchsorted(g.phi_edges, ph) - 1, 0, g.n_phi - 1)
+    return arr[it, ip]
+
+
+def fig_flatten(ctx, b, outdir, paths):
+    """Seed Fig. 4.6: the lobe in the meridional plane and across it (flattening)."""
+    import matplotlib.pyplot as plt
+
+    i, j = b
+    L = ctx.sim.radiance[i, j]
+    key = "sg_free" if ctx.has("sg_free") else "sg_fixed"
+    if not ctx.has(key):
+        return
+    spec, x, tp = ctx.params(key, i, j)
+    if not np.all(np.isfinite(x)):
+        return
+    p = np.array([np.sin(tp), 0.0, np.cos(tp)])
+    e1 = np.array([np.cos(tp), 0.0, -np.sin(tp)])  # in the meridional plane, perpendicular to p
+    e2 = np.array([0.0, 1.0, 0.0])  # perpendicular to the meridional plane
+    a = np.linspace(-np.pi, np.pi, 721)
+    fig, axes = plt.subplots(1, 3, figsize=(14, 4.8))
+    models = [(k, lab, c) for k, lab, c in ((key, "SG", ORANGE), (key.replace("sg", "de"), "DE", GREEN)) if ctx.has(k)]
+    for col, (e, name) in enumerate(((e1, r"meridional plane ($\phi=0$, XZ)"), (e2, r"transverse plane (through $p$, $\perp\ \phi=0$)"))):
+        om = np.cos(a)[:, None] * p + np.sin(a)[:, None] * e
+        v = _sample_grid(ctx, L, om)
+        ax = axes[col]
+        ax.plot(v * np.sin(a), v * np.cos(a), color=BLUE, label="simulation (bin values)")
+        for k, lab, c in models:
+            m = ctx.model_grid(k, i, j)
+            if m is not None:
+                mv = _sample_grid(ctx, m, om)
+                ax.plot(mv * np.sin(a), mv * np.cos(a), color=c, ls="--", label=f"{lab} ({k.split('_')[1]} axis)")
+        ax.set_aspect("equal")
+        ax.set_title(name, fontsize=10)
+        ax.set_xlabel(r"L sin$\alpha$ (mfp$^{-2}$sr$^{-1}$), $\alpha$ = angle from $p$")
+        ax.set_ylabel(r"L cos$\alpha$ along $p$")
+        ax.grid(alpha=0.3)
+        axes[2].plot(np.degrees(a), v, color=BLUE if col == 0 else "navy", ls="-" if col == 0 else "-.",
+                     label=f"simulation, {'meridional' if col == 0 else 'transverse'}")
+    for k, lab, c in models:
+        m = ctx.model_grid(k, i, j)
+        if m is not None:
+            axes[2].plot(np.degrees(a), _sample_grid(ctx, m, np.cos(a)[:, None] * p + np.sin(a)[:, None] * e1),
+                         color=c, ls="--", label=f"{lab} (either plane: symmetric about p)")
+    axes[0].legend(fontsize=7)
+    axes[2].set_xlim(-60, 60)
+    axes[2].set_xlabel(r"angle from the lobe axis $p$ (deg)")
+    axes[2].set_ylabel(r"L (mfp$^{-2}$sr$^{-1}$)")
+    axes[2].legend(fontsize=7)
+    axes[2].grid(alpha=0.3)
+    axes[2].set_title("wider in the meridional plane = flattened lobe", fontsize=10)
+    fig.suptitle(rf"Lobe at $\rho$ = {ctx.sim.rho[i]:.3f}, z = {ctx.sim.z[j]:.3f} mfp (seed Fig. 4.6), "
+                 rf"axis $\theta_p$ = {tp:.2f} rad")
+    fig.tight_layout()
+    _save(fig, outdir, "flattening", paths)
+
+
+def fig_corner(ctx, b, outdir, paths, n_sub, seed=0):
+    """Corner plot of the DE (fixed axis) posterior in one bin (MCMC rerun with samples kept)."""
+    import corner
+    import matplotlib.pyplot as plt
+
+    from . import lsq
+    from . import mcmc as MC
+    from .data import prepare
+    from .estimate import start
+
+    i, j = b
+    key = "de_fixed" if ctx.has("de_fixed") else ("sg_fixed" if ctx.has("sg_fixed") else None)
+    if key is None:
+        return
+    spec = F.ModelSpec(*key.split("_"))
+    data = prepare(ctx.sim.radiance[i, j], ctx.sim.radiance_err[i, j], ctx.grid)
+    if data.n_nonzero < 10:
+        return
+    E = None if ctx.sim.irradiance is None else tuple(ctx.sim.irradiance[i, j])
+    tp, x0 = start(spec, data, ctx.grid, E)
+    r = lsq.fit(spec, data, ctx.grid, x0, theta_p=tp)
+    res = MC.run(spec, data, ctx.grid, r, np.random.SeedSequence([seed, i, j, 99]), keep_samples=True)
+    s = res.samples.copy()
+    s[:, 0] += np.log(data.scale)
+    xl = r.x.copy()
+    xl[0] += np.log(data.scale)
+    labels = [{"log_m": r"$\log M$", "kappa": r"$\kappa$", "gamma": r"$\gamma$", "log_mu": r"$\log\mu$",
+               "log_lambda": r"$\log\lambda$"}[n] for n in spec.param_names]
+    fig = corner.corner(s, labels=labels, truths=xl, truth_color=ORANGE, quantiles=[0.16, 0.5, 0.84],
+                        show_titles=True, title_fmt=".4f")
+    fig.suptitle(rf"{spec.model.upper()} posterior ({spec.variant} axis) at $\rho$ = {ctx.sim.rho[i]:.2f}, "
+                 rf"z = {ctx.sim.z[j]:.2f} mfp; orange: least squares; "
+                 rf"$\tau_{{max}}$ = {np.max(res.tau):.0f}, {res.steps} steps, acc. {res.acceptance:.2f}",
+                 y=1.03, fontsize=9)
+    _save(fig, outdir, f"corner_{key}", paths)
+    plt.close("all")
+
+
+def make_figures(sim_path, fit_path, outdir, n_sub=3, seed=0):
+    """Write every figure to ``outdir``; returns the list of paths."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    os.makedirs(outdir, exist_ok=True)
+    ctx = _Ctx(sim_path, fit_path, n_sub)
+    fb = figure_bins(ctx.sim.rho, ctx.sim.z)
+    paths = []
+    for variant in ("fixed", "free"):
+        if ctx.has(f"sg_{variant}") or ctx.has(f"de_{variant}"):
+            fig_lobes(ctx, fb.lobes, outdir, paths, variant)
+            fig_params(ctx, outdir, paths, variant)
+            fig_chi2(ctx, outdir, paths, variant)
+    fig_profiles(ctx, fb.profiles, outdir, paths)
+    fig_flatten(ctx, fb.flatten, outdir, paths)
+    fig_corner(ctx, fb.corner, outdir, paths, n_sub, seed)
+    return paths

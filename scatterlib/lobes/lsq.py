@@ -1,0 +1,203 @@
+"""Weighted least squares of one lobe with ``scipy.optimize.least_squares``.
+
+Residual space. The default (``linear``) is r_j = (m_j - L_j)/sigma_j over every
+(folded) angular bin in use: this is the likelihood the Monte-Carlo errors
+actually describe (batch means are close to Gaussian in linear space), it
+handles zero-count bins through the noise floor, and its chi^2 is the honest
+one. ``log`` fits r_j = (log m_j - log L_j) L_j/sigma_j over bins with counts
+only: equivalent to linear for small relative errors, it weights the dim
+"diffuse" tail of the lobe as strongly as the peak, but it is biased where a
+bin holds few photons and cannot use zero bins. Either way the reported
+chi^2 (and covariance) is the linear weighted one at the optimum found, with
+the full (unfolded) number of degrees of freedom.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.optimize import least_squares
+
+from . import flags as FL
+from . import forward as F
+from . import models as M
+from .data import AngularGrid, LobeData
+from .estimate import wrap_angle
+
+RESIDUAL_SPACES = ("linear", "log")
+COND_MAX = 1e10  # singular-value ratio beyond which a fit is flagged DEGENERATE
+
+
+@dataclass
+class FitResult:
+    spec: F.ModelSpec
+    x: np.ndarray  # parameters (scaled units; add log(scale) to the amplitude)
+    cov: np.ndarray
+    chi2: float  # sum over bins with counts, errors as given in the file
+    dof: int  # bins with counts - parameters
+    status: int
+    nfev: int
+    theta_p: float  # lobe axis used (fixed) or fitted (free), wrapped to (-pi, pi]
+    width: float = np.nan  # angle (rad) at which log L drops by 1 from the axis
+    extra: dict = field(default_factory=dict)
+
+    @property
+    def chi2_red(self) -> float:
+        return self.chi2 / self.dof if self.dof > 0 else np.nan
+
+    @property
+    def err(self) -> np.ndarray:
+        return np.sqrt(np.clip(np.diag(self.cov), 0, None))
+
+
+def clip_into(x, lo, hi, rel=1e-9):
+    """Clip x strictly inside finite bounds (infinite bounds leave x alone); NaN -> 0."""
+    x = np.where(np.isfinite(x), np.asarray(x, float), 0.0)
+    finite = np.isfinite(lo) & np.isfinite(hi)
+    pad = np.where(finite, rel * np.where(finite, hi - lo, 0.0), 0.0)
+    return np.clip(x, np.where(finite, lo + pad, -np.inf), np.where(finite, hi - pad, np.inf))
+
+
+def lobe_width(spec: F.ModelSpec, x) -> float:
+    """Angle from the axis where log L has dropped by 1 (pi if it never does)."""
+    if spec.model == "sg":
+        lam = np.exp(x[1])
+        t1 = 1.0 / lam
+    else:
+        kappa, gamma = x[1], x[2]
+        if kappa <= 0:
+            return float(np.pi)
+        arg = 1.0 + gamma / kappa
+        if arg <= 0:
+            return float(np.pi)
+        s1 = np.log(arg) / gamma if abs(gamma) > 1e-12 else 1.0 / kappa
+        t1 = s1 * s1
+    if not np.isfinite(t1) or t1 >= 2:
+        return float(np.pi)
+    return float(np.arccos(1.0 - t1))
+
+
+def covariance_from_jacobian(J):
+    """(J^T J)^-1 by SVD; near-null directions get a huge but finite variance."""
+    _, sv, vt = np.linalg.svd(J, full_matrices=False)
+    smax = sv[0] if sv.size and np.isfinite(sv[0]) and sv[0] > 0 else 1.0
+    floor = smax / COND_MAX
+    degenerate = bool(np.any(~np.isfinite(sv)) or np.any(sv < floor))
+    svc = np.maximum(np.nan_to_num(sv, nan=0.0, posinf=smax), floor)
+    cov = (vt.T / svc**2) @ vt
+    return cov, degenerate
+
+
+def chi2_linear(spec, x, data: LobeData, geom: F.Geometry):
+    """Full (unfolded) linear weighted chi^2 of parameters x, and the weighted Jacobian."""
+    d, sig = data.d[data.used], data.sigma[data.used]
+    m, J = F.predict(spec, x[None], geom, jac=True)
+    r = (m[0] - d) / sig
+    return float(r @ r) + data.chi2_const, J[0] / sig[:, None]
+
+
+def fit(
+    spec: F.ModelSpec,
+    data: LobeData,
+    grid: AngularGrid,
+    x0,
+    theta_p: float | None = None,
+    residuals: str = "linear",
+    max_nfev: int = 200,
+) -> FitResult:
+    """Least-squares fit of one bin. ``theta_p`` is the fixed axis (fixed variant)."""
+    if residuals not in RESIDUAL_SPACES:
+        raise ValueError(f"residuals must be one of {RESIDUAL_SPACES}")
+    n_par = spec.n_params
+    if spec.variant == "fixed" and theta_p is None:
+        raise ValueError("the fixed variant needs theta_p")
+    geom = F.Geometry(grid, theta_p if spec.variant == "fixed" else None, mask=data.used)
+    d, sig = data.d[data.used], data.sigma[data.used]
+    lo, hi = spec.bounds
+    x0 = clip_into(x0, lo, hi)
+    status = 0
+    if residuals == "log":
+        pos = d > 0
+        logd = np.log(np.where(pos, d, 1.0))
+        wlog = np.where(pos, d / sig, 0.0)
+
+        def fun(x):
+            m = F.predict(spec, x[None], geom)[0]
+            return (np.log(np.maximum(m, 1e-300)) - logd) * wlog
+
+        def jac(x):
+            m, J = F.predict(spec, x[None], geom, jac=True)
+            return J[0] / np.maximum(m[0], 1e-300)[:, None] * wlog[:, None]
+    else:
+
+        def fun(x):
+            return (F.predict(spec, x[None], geom)[0] - d) / sig
+
+        def jac(x):
+            return F.predict(spec, x[None], geom, jac=True)[1][0] / sig[:, None]
+
+    try:
+        with np.errstate(over="ignore", under="ignore", invalid="ignore"):
+            res = least_squares(
+                fun, x0, jac=jac, bounds=(lo, hi), method="trf", x_scale="jac",
+                ftol=1e-8, xtol=1e-8, gtol=1e-8,  # 1e-10 moves results < 0.1 sigma, costs 25 % max_nfev=max_nfev,
+            )
+        x, nfev = res.x, int(res.nfev)
+        if res.status <= 0 or not np.all(np.isfinite(x)):
+            status |= FL.LSQ_FAILED
+    except (ValueError, np.linalg.LinAlgError, FloatingPointError):
+        x, nfev = x0.copy(), 0
+        status |= FL.LSQ_FAILED
+    if not np.all(np.isfinite(x)):
+        x = x0.copy()
+    with np.errstate(over="ignore", under="ignore", invalid="ignore"):
+        chi2, Jw = chi2_linear(spec, x, data, geom)
+    if not (np.isfinite(chi2) and np.all(np.isfinite(Jw))):
+        status |= FL.LSQ_FAILED
+        chi2 = float(np.nan_to_num(chi2, nan=1e300, posinf=1e300))
+        Jw = np.nan_to_num(Jw, nan=0.0, posinf=0.0, neginf=0.0)
+    cov, degenerate = covariance_from_jacobian(Jw)
+    if degenerate:
+        status |= FL.DEGENERATE
+    finite = np.isfinite(lo) & np.isfinite(hi)
+    tol = 1e-5 * np.where(finite, hi - lo, 1.0)
+    if np.any(finite & ((x - lo < tol) | (hi - x < tol))):
+        status |= FL.AT_BOUND
+    if spec.variant == "free":
+        x = x.copy()
+        x[-1] = float(wrap_angle(x[-1]))
+        tp = float(x[-1])
+    else:
+        tp = float(theta_p)
+    width = lobe_width(spec, x)
+    if width < 0.5 * grid.min_dtheta / grid.n_sub:
+        status |= FL.UNRESOLVED
+    if spec.model == "de":
+        if abs(x[2]) < 1e-6 or not np.all(np.isfinite(M.de_seed_from_internal(*x[:3]))):
+            status |= FL.SEED_PARAMS_UNDEFINED
+    chi2r, dof, chi2z = report_chi2(spec, x, data, grid, tp)
+    return FitResult(spec, x, cov, chi2r, dof, status, nfev, tp, width, {"chi2_zero": chi2z, "objective": chi2})
+
+
+def report_chi2(spec, x, data: LobeData, grid: AngularGrid, theta_p=None):
+    """The reported goodness of fit of parameters x, on the unfolded grid.
+
+    Returns (chi2, dof, chi2_zero): chi2 = sum over bins with counts of
+    ((m - L)/sigma)^2 with the file's errors, dof = (bins with counts) - (parameters);
+    chi2_zero = sum over zero-count bins of (m/floor)^2 (0 when zero bins are excluded).
+    Zero bins are left out of chi2 because their floor-sigma contributions are
+    ~0 for a correct model and would drag chi2/dof below 1.
+    """
+    geom = F.Geometry(grid, theta_p if spec.variant == "fixed" else None)
+    with np.errstate(over="ignore", under="ignore", invalid="ignore"):
+        m = grid.unfold(F.predict(spec, np.asarray(x, float)[None], geom)[0])
+        has = data.err > 0
+        r = np.where(has, (m - data.L) / np.where(has, data.err, 1.0), 0.0)
+        fl = data.floor > 0
+        rz = np.where(fl, m / np.where(fl, data.floor, 1.0), 0.0)
+        chi2 = float(np.sum(r * r))
+        chi2z = float(np.sum(rz * rz))
+    chi2 = float(np.nan_to_num(chi2, nan=1e300, posinf=1e300))
+    chi2z = float(np.nan_to_num(chi2z, nan=1e300, posinf=1e300))
+    return chi2, int(np.count_nonzero(has)) - spec.n_params, chi2z

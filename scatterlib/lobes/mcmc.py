@@ -1,0 +1,196 @@
+"""emcee posteriors of the lobe parameters, one spatial bin at a time.
+
+Likelihood: the same Gaussian (linear-space, sigma-weighted) likelihood as the
+least squares, on the mirror-folded data (exactly equivalent, see ``data``).
+Priors: flat in the fitted parameters inside the bounds of
+:mod:`scatterlib.lobes.forward` (log mu, log lambda | log M, kappa, gamma), and
+flat on the circle for a free theta_p. The log-probability is vectorised over
+walkers (``vectorize=True``).
+
+Moves: differential evolution (80 %) and DE snooker (20 %).
+Walkers start from N(x_lsq, C_lsq) (each direction capped at a tenth of the
+allowed range), which is already close to the posterior; chains then grow in
+chunks until they are at least ``n_tau`` integrated autocorrelation times long
+and the estimate of tau has settled (relative change < ``tau_rtol``), or the
+step budget runs out (flag MCMC_NOT_CONVERGED). The first 2 tau_max steps are
+discarded; quantiles (16, 50, 84 %) come from the rest, thinned by tau_min/2.
+"""
+
+from __future__ import annotations
+
+import warnings
+from dataclasses import dataclass, field
+
+import emcee
+import numpy as np
+
+from . import flags as FL
+from . import kernels
+from . import forward as F
+from . import models as M
+from .data import AngularGrid, LobeData
+from .estimate import wrap_angle
+from .lsq import FitResult
+
+QUANTILES = (16.0, 50.0, 84.0)
+
+
+@dataclass
+class McmcSettings:
+    n_walkers: int = 0  # 0: 2 x n_params + 4, at least 8
+    n_tau: float = 50.0
+    tau_rtol: float = 0.2
+    chunk: int = 200
+    max_steps: int = 10000
+
+    def walkers(self, n_params: int) -> int:
+        return self.n_walkers if self.n_walkers > 0 else max(8, 2 * n_params + 4)
+
+    def moves(self):
+        # differential-evolution moves: tau ~ 3-4x shorter than the stretch move on
+        # near-Gaussian posteriors in 2-4 dimensions; the snooker move helps curved ones
+        return [(emcee.moves.DEMove(), 0.8), (emcee.moves.DESnookerMove(), 0.2)]
+
+
+@dataclass
+class McmcResult:
+    median: np.ndarray
+    p16: np.ndarray
+    p84: np.ndarray
+    tau: np.ndarray
+    acceptance: float
+    steps: int
+    converged: bool
+    status: int
+    derived: dict = field(default_factory=dict)  # name -> (p16, median, p84)
+    samples: np.ndarray | None = None  # thinned flat chain (kept only on request)
+
+
+def log_probability_factory(spec: F.ModelSpec, data: LobeData, geom: F.Geometry):
+    """Vectorised log posterior: X (W, P) -> (W,)."""
+    d = np.ascontiguousarray(data.d[data.used])
+    isig = np.ascontiguousarray(1.0 / data.sigma[data.used])
+    lo, hi = spec.bounds
+    is_de, free = spec.model == "de", spec.variant == "free"
+    omega = np.ascontiguousarray(geom.omega)
+    w = np.ascontiguousarray(geom.w)
+    tfix = np.ascontiguousarray(geom.t) if not free else np.zeros((1, 1))
+    sfix = np.ascontiguousarray(geom.s) if not free else np.zeros((1, 1))
+
+    def log_prob(X):
+        X = np.atleast_2d(X)
+        inside = np.all((X >= lo) & (X <= hi) & np.isfinite(X), axis=1)
+        out = np.full(X.shape[0], -np.inf)
+        if np.any(inside):
+            Xi = np.ascontiguousarray(X[inside], dtype=float)
+            chi2 = kernels.chi2_walkers(is_de, free, Xi, omega, w, tfix, sfix, d, isig, np.empty(Xi.shape[0]))
+            lp = -0.5 * chi2
+            out[inside] = np.where(np.isfinite(lp), lp, -np.inf)
+        return out
+
+    return log_prob
+
+
+def _initial_walkers(spec, x0, cov, n_walkers, rng, log_prob):
+    lo, hi = spec.bounds
+    width = np.where(np.isfinite(hi - lo), hi - lo, 2 * np.pi)
+    sd = np.sqrt(np.clip(np.diag(cov), 0, None))
+    cap = 0.1 * width
+    scale = np.where(np.isfinite(sd) & (sd > 0), np.minimum(sd, cap) / np.where(sd > 0, sd, 1), 1.0)
+    C = cov * np.outer(scale, scale)
+    C = np.where(np.isfinite(C), C, 0.0) + np.diag((1e-6 * width) ** 2)
+    try:
+        Lc = np.linalg.cholesky(C)
+    except np.linalg.LinAlgError:
+        Lc = np.diag(np.sqrt(np.diag(C)))
+    x0 = np.clip(x0, np.where(np.isfinite(lo), lo + 1e-9 * width, -np.inf), np.where(np.isfinite(hi), hi - 1e-9 * width, np.inf))
+    out = np.empty((n_walkers, x0.size))
+    filled = 0
+    for _ in range(50):
+        trial = x0 + rng.standard_normal((n_walkers, x0.size)) @ Lc.T
+        ok = np.isfinite(log_prob(trial))
+        take = trial[ok][: n_walkers - filled]
+        out[filled : filled + take.shape[0]] = take
+        filled += take.shape[0]
+        if filled == n_walkers:
+            return out
+        Lc = Lc * 0.3  # shrink the ball towards the optimum
+    # last resort: a tiny ball
+    out[filled:] = x0 + 1e-8 * width * rng.standard_normal((n_walkers - filled, x0.size))
+    return out
+
+
+def _periodic_quantiles(samples, centre):
+    delta = wrap_angle(samples - centre)
+    q = np.percentile(delta, QUANTILES) + centre
+    med = float(wrap_angle(q[1]))
+    return q[0] - q[1] + med, med, q[2] - q[1] + med
+
+
+def run(
+    spec: F.ModelSpec,
+    data: LobeData,
+    grid: AngularGrid,
+    fit: FitResult,
+    seed,
+    settings: McmcSettings | None = None,
+    keep_samples: bool = False,
+) -> McmcResult:
+    """Sample the posterior of one bin around the least-squares optimum ``fit``."""
+    settings = settings or McmcSettings()
+    P = spec.n_params
+    nw = settings.walkers(P)
+    rng = np.random.default_rng(seed)
+    geom = F.Geometry(grid, fit.theta_p if spec.variant == "fixed" else None, mask=data.used)
+    log_prob = log_probability_factory(spec, data, geom)
+    nan = np.full(P, np.nan)
+    try:
+        p0 = _initial_walkers(spec, fit.x.copy(), fit.cov, nw, rng, log_prob)
+        sampler = emcee.EnsembleSampler(nw, P, log_prob, vectorize=True, moves=settings.moves())
+        sampler._random = np.random.mtrand.RandomState(rng.integers(2**32 - 1))
+        state = p0
+        steps, tau, tau_prev, converged = 0, np.full(P, np.inf), None, False
+        while steps < settings.max_steps:
+            n = min(settings.chunk, settings.max_steps - steps)
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                state = sampler.run_mcmc(state, n, progress=False)
+            steps += n
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                tau = np.asarray(sampler.get_autocorr_time(tol=0, quiet=True), float)
+            if np.all(np.isfinite(tau)) and tau_prev is not None:
+                settled = np.all(np.abs(tau - tau_prev) <= settings.tau_rtol * tau)
+                if steps >= settings.n_tau * np.max(tau) and settled:
+                    converged = True
+                    break
+            tau_prev = tau
+        tau_max = float(np.max(tau)) if np.all(np.isfinite(tau)) else steps / 10
+        tau_min = float(np.min(tau)) if np.all(np.isfinite(tau)) else 1.0
+        discard = min(int(2 * tau_max), steps // 2)
+        thin = max(1, int(tau_min / 2))
+        flat = sampler.get_chain(discard=discard, thin=thin, flat=True)
+        med, p16, p84 = np.empty(P), np.empty(P), np.empty(P)
+        for i in range(P):
+            if i == spec.periodic_index:
+                p16[i], med[i], p84[i] = _periodic_quantiles(flat[:, i], fit.x[i])
+            else:
+                p16[i], med[i], p84[i] = np.percentile(flat[:, i], QUANTILES)
+        derived = {}
+        if spec.model == "de":
+            log_a, beta, _ = M.de_seed_from_internal(flat[:, 0], flat[:, 1], flat[:, 2])
+            derived["log_a"] = tuple(np.percentile(log_a, QUANTILES))
+            derived["beta"] = tuple(np.percentile(beta, QUANTILES))
+        else:
+            derived["lambda"] = tuple(np.percentile(np.exp(flat[:, 1]), QUANTILES))
+        status = 0 if converged else FL.MCMC_NOT_CONVERGED
+        values = np.concatenate([med, p16, p84, np.ravel(list(derived.values()))])
+        if not np.all(np.isfinite(values)):
+            status |= FL.MCMC_FAILED
+        tau_out = np.where(np.isfinite(tau), tau, float(steps))
+        return McmcResult(
+            med, p16, p84, tau_out, float(np.mean(sampler.acceptance_fraction)), steps,
+            converged, status, derived, flat if keep_samples else None,
+        )
+    except (ValueError, np.linalg.LinAlgError, FloatingPointError) as exc:  # pragma: no cover
+        return McmcResult(nan, nan, nan, np.full(P, np.nan), np.nan, 0, False, FL.MCMC_FAILED, {"error": str(exc)})

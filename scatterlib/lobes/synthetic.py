@@ -1,0 +1,111 @@
+"""Synthetic lobes with known parameters and simulation-like noise (for tests and benchmarks)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from . import forward as F
+from .data import AngularGrid
+
+
+def true_radiance(spec: F.ModelSpec, x, grid: AngularGrid, theta_p: float | None = None, n_sub=None):
+    """Exact bin averages L[theta, phi] of the model (unscaled parameters).
+
+    ``n_sub`` overrides the grid's sub-sampling (use a large value for a
+    reference independent of the fit's quadrature).
+    """
+    g = grid if n_sub is None else AngularGrid(grid.theta_edges, grid.phi_edges, n_sub)
+    geom = F.Geometry(g, theta_p if spec.variant == "fixed" else None)
+    m = F.predict(spec, np.asarray(x, float)[None], geom)[0]  # folded
+    out = np.zeros((g.n_theta, g.n_phi))
+    ti, k1, k2 = g.fold_index()
+    out[ti, k1] = m
+    out[ti, k2] = m
+    return out
+
+
+def batch_noise(L_true, grid: AngularGrid, rng, peak_counts=1e4, batches=20):
+    """Poisson counts in independent batches, summarised like the tracer does.
+
+    The expected number of counts in bin j is N_j = L_j dOmega_j / c with c set so
+    that the brightest bin expects ``peak_counts``. Returns (L, err): the batch
+    mean and its standard error (value 0 and error 0 in bins without counts).
+    """
+    sa = grid.solid_angle
+    n_exp = L_true * sa
+    c = float(np.max(n_exp)) / peak_counts
+    lam = n_exp / c / batches
+    counts = rng.poisson(np.broadcast_to(lam, (batches,) + lam.shape))
+    vals = counts * (c * batches / sa)
+    L = vals.mean(axis=0)
+    err = vals.std(axis=0, ddof=1) / np.sqrt(batches)
+    return L, err
+
+
+def gaussian_noise(L_true, grid: AngularGrid, rng, peak_counts=1e4, floor_counts=1.0):
+    """Gaussian noise of known sigma_j = c sqrt(N_j + floor)/dOmega_j (Poisson-like). Returns (L, sigma)."""
+    sa = grid.solid_angle
+    n_exp = L_true * sa
+    c = float(np.max(n_exp)) / peak_counts
+    sigma = c * np.sqrt(n_exp / c + floor_counts) / sa
+    return L_true + sigma * rng.standard_normal(L_true.shape), sigma
+
+
+def write_fake_simulation(path, n_rho=4, n_z=5, n_theta=18, n_phi=18, seed=0, peak_counts=3e3,
+                          batches=20, model="de", empty_bins=((0, 0),)):
+    """A small pencil-like file in the tracer's format, with known DE or SG lobes.
+
+    The lobe in bin (i, j) points at theta_p = 0.3 + 0.6 i - 0.3 j with
+    sharpness falling with distance from the source; bins in ``empty_bins``
+    have no counts at all. Returns the dict of true parameters per bin.
+    """
+    import h5py
+
+    rng = np.random.default_rng(seed)
+    rho_e = np.linspace(0, 1.5, n_rho + 1)
+    z_e = np.linspace(-1, 3, n_z + 1)
+    grid = AngularGrid(np.linspace(0, np.pi, n_theta + 1), np.linspace(0, 2 * np.pi, n_phi + 1), 4)
+    L = np.zeros((n_rho, n_z, n_theta, n_phi))
+    E = np.zeros_like(L)
+    er = np.zeros((n_rho, n_z))
+    ez = np.zeros((n_rho, n_z))
+    truth = {}
+    spec = F.ModelSpec(model, "free")
+    for i in range(n_rho):
+        for j in range(n_z):
+            tp = 0.3 + 0.6 * i - 0.3 * j
+            r = np.hypot(0.5 * (rho_e[i] + rho_e[i + 1]), 0.5 * (z_e[j] + z_e[j + 1]))
+            amp = np.log(10.0) - r
+            x = [amp, np.log(30.0 / (1 + r)), tp] if model == "sg" else [amp, 12.0 / (1 + r), 1.0, tp]
+            truth[(i, j)] = np.array(x)
+            Lt = true_radiance(spec, x, grid)
+            if (i, j) in set(map(tuple, empty_bins)):
+                continue
+            L[i, j], E[i, j] = batch_noise(Lt, grid, rng, peak_counts=peak_counts, batches=batches)
+            oc = grid.omega_centre
+            er[i, j] = np.sum(Lt * oc[..., 0] * grid.solid_angle)
+            ez[i, j] = np.sum(Lt * oc[..., 2] * grid.solid_angle)
+    with h5py.File(path, "w") as f:
+        def coord(name, edges):
+            c = f.create_dataset(name, data=0.5 * (edges[1:] + edges[:-1]))
+            c.make_scale(name)
+            e = f.create_dataset(f"{name}_edges", data=edges)
+            e.make_scale(f"{name}_edges")
+            return c
+
+        cs = [coord("rho", rho_e), coord("z", z_e), coord("theta", grid.theta_edges), coord("phi", grid.phi_edges)]
+        for name, arr in (("radiance", L), ("radiance_err", E)):
+            ds = f.create_dataset(name, data=arr)
+            ds.attrs["units"] = "mfp^-2 sr^-1"
+            for k, c in enumerate(cs):
+                ds.dims[k].attach_scale(c)
+        for name, arr in (("irradiance_rho", er), ("irradiance_z", ez), ("fluence_uncollided", np.zeros_like(er))):
+            ds = f.create_dataset(name, data=arr)
+            for k, c in enumerate(cs[:2]):
+                ds.dims[k].attach_scale(c)
+        f.attrs["scene"] = "pencil"
+        f.attrs["g"] = 0.9
+        f.attrs["albedo"] = 0.5
+        f.attrs["batches"] = batches
+        f.attrs["config"] = '{"include_uncollided": false}'
+    return truth
