@@ -64,3 +64,22 @@ def test_analog_agrees_with_implicit(scene, albedo, g, backend):
     for name in imp.tallies:
         chi2, dof, limit = chi2_agree(imp.tallies[name], ana.tallies[name])
         assert chi2 < limit, (name, chi2, dof)
+
+
+def test_albedo0_pencil_matches_exact_uncollided_bins(backend):
+    """Albedo 0: fluence = uncollided beam, known exactly per bin. 2e6 photons; chi2 over the
+    rho-bin-0 column below the 0.9999 quantile (false alarm 1e-4); all other bins exactly 0."""
+    from scatterlib.exact_pencil import uncollided_bin_fluence
+
+    res = simulate(scene="pencil", albedo=0.0, g=0.0, photons=2_000_000, seed=8,
+                   backend=backend, grid={"n_theta": 1, "n_phi": 1})
+    ax = res.axes
+    exact = uncollided_bin_fluence(ax["rho"].edges, ax["z"].edges)
+    fl = res.tallies["fluence"]
+    m = exact > 0
+    chi2 = float(np.sum((fl.values[m] - exact[m]) ** 2 / fl.errors[m] ** 2))
+    assert chi2 < int(m.sum()) * stats.f.ppf(0.9999, int(m.sum()), 31)
+    assert np.all(fl.values[~m] == 0)
+    assert np.array_equal(res.tallies["fluence_uncollided"].values, fl.values)
+    assert res.attrs["absorbed"] == pytest.approx(1.0, abs=1e-12)
+    assert np.all(res.tallies["radiance"].values == 0)  # nothing scattered
