@@ -77,3 +77,15 @@ def n_radiance(ipar: np.ndarray) -> int:
 def segment_buffer_len(ipar: np.ndarray) -> int:
     """Crossings a flight can have with the grid's boundaries, plus its two ends."""
     return int(2 * ipar[I_N1] + ipar[I_N2] + 1 + 2)
+
+
+def opencl_defines() -> str:
+    """The index constants of this module as OpenCL ``#define`` lines.
+
+    Prepended to ``scatterlib/kernels/transport.cl`` so that the OpenCL kernel and the numba
+    kernel read ``par``, ``ipar`` and the tally rows with the same indices, defined once here.
+    """
+    prefixes = ("P_", "I_", "T_", "SC_", "SCENE_")
+    names = sorted(n for n, v in globals().items()
+                   if type(v) is int and (n.startswith(prefixes) or n in ("NPAR", "NIPAR", "NTAL", "NSC")))
+    return "".join(f"#define {n} {globals()[n]}\n" for n in names)

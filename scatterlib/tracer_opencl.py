@@ -1,0 +1,221 @@
+"""OpenCL photon tracer (pyopencl; PoCL on the CPU or any OpenCL GPU with fp64).
+
+The kernel, ``scatterlib/kernels/transport.cl``, is the numba kernel of
+:mod:`scatterlib.tracer_numba` written in OpenCL C: same random streams, HG sampler,
+rotation, weighting, estimators and scalars (see docs/opencl.md). This module picks the
+device, builds the kernel once per process and device, and turns launches into batches.
+
+Device: ``PYOPENCL_CTX`` (pyopencl's syntax, e.g. ``0:0`` = platform 0, device 0) when set,
+otherwise the first device of the first platform that has one.
+
+Precision and determinism: the kernel adds tally contributions as int64 fixed point,
+``round(v * FIXED_SCALE)``, with ``atom_add``; integer addition is associative, so a launch's
+sums are the same whatever the work-group size, global size or scheduling. Per-photon scalars
+are written to a per-photon record and summed here in photon order. A batch is traced as
+launches of at most ``launch_photons`` photons (a function of the photon numbers only); each
+launch's integer sums are converted to float64 and added in launch order. The kernel also
+returns, per photon, an upper bound of what it added to any one tally row; a launch whose
+bound could overflow int64 is traced again as two halves, so overflow cannot happen silently.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import numpy as np
+
+from scatterlib.errors import ScatterlibError
+from scatterlib.kernel_params import (
+    NSC, NTAL, n_radiance, n_space, opencl_defines, segment_buffer_len,
+)
+
+KERNEL_PATH = Path(__file__).with_name("kernels") / "transport.cl"
+FIXED_SCALE = 2.0 ** 32          # tally units per unit weight (or weight x mfp)
+# |sum of rounded contributions| <= 2 * bound * FIXED_SCALE must stay below 2^63
+BOUND_LIMIT = 2.0 ** 62 / FIXED_SCALE
+# per-photon record written by the kernel: NSC scalars, the overflow bound, the collisions
+PH_BOUND, PH_EVENTS = NSC, NSC + 1
+PH_LEN = NSC + 2
+REC_LEN = 8                      # path record: x, y, z, ux, uy, uz, w, spatial bin
+LAUNCH_PHOTONS = 1 << 18
+INSTALL_HINT = 'install PoCL, the CPU OpenCL driver: pip install "pyopencl[pocl]"'
+
+_PROGRAMS: dict = {}             # (device, record_path) -> (context, queue, program)
+
+
+def _import_cl():
+    try:
+        import pyopencl as cl
+    except ImportError as exc:
+        raise ScatterlibError(f"the opencl backend needs pyopencl ({exc}); {INSTALL_HINT}") \
+            from None
+    return cl
+
+
+def select_device():
+    """The OpenCL device to use: ``PYOPENCL_CTX`` if set, else the first device found."""
+    cl = _import_cl()
+    spec = os.environ.get("PYOPENCL_CTX")
+    if spec:
+        try:
+            return cl.create_some_context(interactive=False).devices[0]
+        except Exception as exc:  # noqa: BLE001 - any failure: the selection is unusable
+            msg = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+            raise ScatterlibError(f"PYOPENCL_CTX={spec!r} selects no usable OpenCL device "
+                                  f"({msg}); unset it to use the first device") from None
+    try:
+        platforms = cl.get_platforms()
+    except Exception:  # noqa: BLE001 - no ICD loader or no platform
+        platforms = []
+    for platform in platforms:
+        try:
+            devices = platform.get_devices()
+        except Exception:  # noqa: BLE001 - a platform without devices raises
+            devices = []
+        if devices:
+            return devices[0]
+    raise ScatterlibError(f"no OpenCL platform or device found; {INSTALL_HINT} "
+                          "(or use --backend numba)")
+
+
+def device_name(device) -> str:
+    return f"{device.platform.name.strip()}: {device.name.strip()} (OpenCL)"
+
+
+def kernel_source(record_path: int = 0) -> str:
+    """The kernel source as built: generated defines, then transport.cl."""
+    head = opencl_defines() + "".join(
+        f"#define {k} {v}\n" for k, v in (
+            ("FIXED_SCALE", repr(FIXED_SCALE)), ("PH_BOUND", PH_BOUND),
+            ("PH_EVENTS", PH_EVENTS), ("PH_LEN", PH_LEN), ("RECORD_PATH", int(record_path))))
+    return head + KERNEL_PATH.read_text()
+
+
+def _program(device, record_path: int):
+    key = (device.int_ptr, record_path)
+    if key not in _PROGRAMS:
+        cl = _import_cl()
+        missing = [e for e in ("cl_khr_fp64", "cl_khr_int64_base_atomics")
+                   if e not in device.extensions.split()]
+        if missing:
+            raise ScatterlibError(f"OpenCL device {device_name(device)} lacks "
+                                  f"{', '.join(missing)}; choose another with PYOPENCL_CTX "
+                                  "or use --backend numba")
+        ctx = cl.Context([device])
+        queue = cl.CommandQueue(ctx)
+        try:
+            prg = cl.Program(ctx, kernel_source(record_path)).build()
+        except cl.RuntimeError as exc:
+            raise ScatterlibError(f"OpenCL kernel build failed on {device_name(device)}: "
+                                  f"{str(exc).strip().splitlines()[-1]}") from None
+        _PROGRAMS[key] = (ctx, queue, prg)
+    return _PROGRAMS[key]
+
+
+class OpenCLBackend:
+    """Runs each batch as one or more kernel launches on one OpenCL device.
+
+    ``local_size`` (work-group size) and ``global_size`` (work-items of a launch; each loops
+    over photons) change the speed, never the result.
+    """
+
+    name = "opencl"
+
+    def __init__(self, par: np.ndarray, ipar: np.ndarray, local_size: int | None = None,
+                 global_size: int | None = None, launch_photons: int = LAUNCH_PHOTONS,
+                 record_path: int = 0):
+        cl = self.cl = _import_cl()
+        self.device = select_device()
+        self.ctx, self.queue, prg = _program(self.device, record_path)
+        self.kernel = cl.Kernel(prg, "transport")
+        cpu = bool(self.device.type & cl.device_type.CPU)
+        cu = self.device.max_compute_units
+        self.local_size = int(local_size or (1 if cpu else 64))
+        self.global_size = int(global_size or (cu * (8 if cpu else 2048)))
+        self.launch_photons = int(launch_photons)
+        self.record_path = int(record_path)
+        self.n_space, self.n_rad = n_space(ipar), n_radiance(ipar)
+        self.seg_len = segment_buffer_len(ipar)
+        mf = cl.mem_flags
+        self.par_buf = cl.Buffer(self.ctx, mf.READ_ONLY | mf.COPY_HOST_PTR,
+                                 hostbuf=np.ascontiguousarray(par, dtype=np.float64))
+        self.ipar_buf = cl.Buffer(self.ctx, mf.READ_ONLY | mf.COPY_HOST_PTR,
+                                  hostbuf=np.ascontiguousarray(ipar, dtype=np.int64))
+        self.tal_i = np.zeros((NTAL, self.n_space), dtype=np.int64)
+        self.rad_i = np.zeros(max(self.n_rad, 1), dtype=np.int64)
+        self.tal_buf = cl.Buffer(self.ctx, mf.READ_WRITE, self.tal_i.nbytes)
+        self.rad_buf = cl.Buffer(self.ctx, mf.READ_WRITE, self.rad_i.nbytes)
+        self.phot = np.zeros((self.launch_photons, PH_LEN))
+        self.phot_buf = cl.Buffer(self.ctx, mf.READ_WRITE, self.phot.nbytes)
+        gmax = self._global(self.launch_photons)
+        self.seg_buf = cl.Buffer(self.ctx, mf.READ_WRITE, 8 * gmax * self.seg_len)
+        n_path = max(1, self.launch_photons * self.record_path * REC_LEN)
+        self.path_buf = cl.Buffer(self.ctx, mf.READ_WRITE, 8 * n_path)
+
+    def attrs(self) -> dict:
+        return {"device": device_name(self.device)}
+
+    def _global(self, n: int) -> int:
+        g = min(self.global_size, n)
+        return -(-g // self.local_size) * self.local_size
+
+    def _launch(self, key, first: int, n: int) -> np.ndarray:
+        """Trace photons first .. first+n-1 into zeroed buffers; returns their records."""
+        cl, q = self.cl, self.queue
+        cl.enqueue_fill_buffer(q, self.tal_buf, np.int64(0), 0, self.tal_i.nbytes)
+        cl.enqueue_fill_buffer(q, self.rad_buf, np.int64(0), 0, self.rad_i.nbytes)
+        self.kernel.set_args(np.uint64(key), np.int64(first), np.int64(n), self.par_buf,
+                             self.ipar_buf, self.tal_buf, self.rad_buf, self.phot_buf,
+                             self.seg_buf, np.int32(self.seg_len), self.path_buf)
+        cl.enqueue_nd_range_kernel(q, self.kernel, (self._global(n),), (self.local_size,))
+        phot = self.phot[:n]
+        cl.enqueue_copy(q, phot, self.phot_buf)
+        return phot
+
+    def _trace(self, key, first: int, n: int, tal, rad, sc) -> int:
+        """Add photons first .. first+n-1 to float64 sums; returns their collisions."""
+        phot = self._launch(key, first, n)
+        if phot[:, PH_BOUND].sum() >= BOUND_LIMIT:  # an int64 tally could overflow
+            if n == 1:
+                raise ScatterlibError(f"photon {first} scored more than {BOUND_LIMIT:.3g} "
+                                      "into the fixed-point tally; use --backend numba")
+            h = n // 2
+            return self._trace(key, first, h, tal, rad, sc) + \
+                self._trace(key, first + h, n - h, tal, rad, sc)
+        cl, q = self.cl, self.queue
+        cl.enqueue_copy(q, self.tal_i, self.tal_buf)
+        cl.enqueue_copy(q, self.rad_i, self.rad_buf)
+        q.finish()
+        tal += self.tal_i * (1.0 / FIXED_SCALE)
+        if self.n_rad:
+            rad += self.rad_i * (1.0 / FIXED_SCALE)
+        s = phot[:, :NSC]
+        sc[0] += s.sum(axis=0)
+        sc[1] += (s * s).sum(axis=0)
+        return int(phot[:, PH_EVENTS].astype(np.int64).sum())
+
+    def run(self, key, starts: np.ndarray, counts: np.ndarray):
+        """Yield (tal, rad, sc, events) of each batch, in order."""
+        for first, count in zip(starts, counts):
+            tal = np.zeros((NTAL, self.n_space))
+            rad = np.zeros(self.n_rad)
+            sc = np.zeros((2, NSC))
+            events = 0
+            for f in range(int(first), int(first + count), self.launch_photons):
+                m = min(self.launch_photons, int(first + count) - f)
+                events += self._trace(key, f, m, tal, rad, sc)
+            yield tal, rad, sc, events
+
+    def trace_paths(self, key, first: int, n: int) -> np.ndarray:
+        """(n, record_path, REC_LEN) records of the first collisions of photons first.. (tests).
+
+        Needs ``record_path > 0``; rows after a photon's last collision are NaN.
+        """
+        assert 0 < self.record_path and n <= self.launch_photons
+        path = np.full((n, self.record_path, REC_LEN), np.nan)
+        self.cl.enqueue_copy(self.queue, self.path_buf, path)
+        self._launch(key, first, n)
+        self.cl.enqueue_copy(self.queue, path, self.path_buf)
+        self.queue.finish()
+        return path
