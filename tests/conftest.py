@@ -42,12 +42,11 @@ BACKENDS = ["numba", pytest.param("opencl", marks=pytest.mark.opencl)]
 
 @pytest.fixture(params=BACKENDS)
 def backend(request):
-    """Parametrise a test over the backends; OpenCL is skipped only when no device exists."""
-    if request.param == "opencl":
-        if not opencl_available():
-            pytest.skip("no OpenCL device (install PoCL: pip install 'pyopencl[pocl]')")
-        try:
-            import scatterlib.tracer_opencl  # noqa: F401
-        except ImportError:
-            pytest.skip("OpenCL backend not built yet")
+    """Parametrise a test over the backends; OpenCL is skipped only when no device exists
+    (and fails instead when the environment variable CI is set: CI must have one)."""
+    if request.param == "opencl" and not opencl_available():
+        msg = "no OpenCL device (install PoCL: pip install 'pyopencl[pocl]')"
+        if os.environ.get("CI"):
+            pytest.fail(f"{msg}; CI must have one")
+        pytest.skip(msg)
     return request.param
