@@ -83,12 +83,19 @@ def device_name(device) -> str:
     return f"{device.platform.name.strip()}: {device.name.strip()} (OpenCL)"
 
 
-def kernel_source(record_path: int = 0) -> str:
+def pocl_cpu(device) -> bool:
+    cl = _import_cl()
+    return "Portable Computing Language" in device.platform.name and \
+        bool(device.type & cl.device_type.CPU)
+
+
+def kernel_source(record_path: int = 0, libm_log: bool = False) -> str:
     """The kernel source as built: generated defines, then transport.cl."""
-    head = opencl_defines() + "".join(
-        f"#define {k} {v}\n" for k, v in (
-            ("FIXED_SCALE", repr(FIXED_SCALE)), ("PH_BOUND", PH_BOUND),
-            ("PH_EVENTS", PH_EVENTS), ("PH_LEN", PH_LEN), ("RECORD_PATH", int(record_path))))
+    defs = [("FIXED_SCALE", repr(FIXED_SCALE)), ("PH_BOUND", PH_BOUND),
+            ("PH_EVENTS", PH_EVENTS), ("PH_LEN", PH_LEN), ("RECORD_PATH", int(record_path))]
+    if libm_log:
+        defs.append(("FREE_PATH_LOG", "__builtin_log"))
+    head = opencl_defines() + "".join(f"#define {k} {v}\n" for k, v in defs)
     return head + KERNEL_PATH.read_text()
 
 
@@ -104,13 +111,45 @@ def _program(device, record_path: int):
                                   "or use --backend numba")
         ctx = cl.Context([device])
         queue = cl.CommandQueue(ctx)
-        try:
-            prg = cl.Program(ctx, kernel_source(record_path)).build()
-        except cl.RuntimeError as exc:
-            raise ScatterlibError(f"OpenCL kernel build failed on {device_name(device)}: "
-                                  f"{str(exc).strip().splitlines()[-1]}") from None
+        prg = None
+        if pocl_cpu(device):  # the C library's log; fall back to OpenCL's if it fails
+            try:
+                prg = cl.Program(ctx, kernel_source(record_path, True)).build()
+                _smoke_test(ctx, queue, prg)
+            except Exception:  # noqa: BLE001 - any failure: use the portable build
+                prg = None
+        if prg is None:
+            try:
+                prg = cl.Program(ctx, kernel_source(record_path)).build()
+            except cl.RuntimeError as exc:
+                raise ScatterlibError(f"OpenCL kernel build failed on {device_name(device)}: "
+                                      f"{str(exc).strip().splitlines()[-1]}") from None
         _PROGRAMS[key] = (ctx, queue, prg)
     return _PROGRAMS[key]
+
+
+def _smoke_test(ctx, queue, prg) -> None:
+    """Trace one photon (albedo 0, one-bin point scene): the build links and runs sanely."""
+    cl = _import_cl()
+    from scatterlib.kernel_params import (
+        I_N1, I_N2, I_NPH, I_NTH, I_SCENE, NIPAR, NPAR, P_ALB, P_CUT2, P_D1, P_D2, P_MAX1,
+        P_RSURV, P_RTHR, SC_ABS, SC_R2, SCENE_POINT,
+    )
+    par, ipar = np.zeros(NPAR), np.zeros(NIPAR, dtype=np.int64)
+    par[[P_ALB, P_CUT2, P_RTHR, P_RSURV, P_MAX1, P_D1, P_D2]] = 0.0, 1e6, 1e-2, 0.1, 1.0, 1.0, 1.0
+    ipar[[I_SCENE, I_N1, I_N2, I_NTH, I_NPH]] = SCENE_POINT, 1, 1, 1, 1
+    mf = cl.mem_flags
+    bufs = [cl.Buffer(ctx, mf.READ_ONLY | mf.COPY_HOST_PTR, hostbuf=a) for a in (par, ipar)]
+    tal = cl.Buffer(ctx, mf.READ_WRITE | mf.COPY_HOST_PTR, hostbuf=np.zeros(NTAL + 1, np.int64))
+    phot = np.zeros(PH_LEN)
+    pbuf = cl.Buffer(ctx, mf.READ_WRITE, phot.nbytes)
+    scratch = cl.Buffer(ctx, mf.READ_WRITE, 64)
+    prg.transport(queue, (1,), (1,), np.uint64(12345), np.int64(0), np.int64(1), *bufs, tal,
+                  pbuf, scratch, np.int32(1), scratch)
+    cl.enqueue_copy(queue, phot, pbuf)
+    queue.finish()
+    if not (phot[SC_ABS] == 1.0 and phot[PH_EVENTS] == 1 and 0 < phot[SC_R2] < 1e3):
+        raise RuntimeError("smoke test failed")
 
 
 class OpenCLBackend:
@@ -129,6 +168,7 @@ class OpenCLBackend:
         self.device = select_device()
         self.ctx, self.queue, prg = _program(self.device, record_path)
         self.kernel = cl.Kernel(prg, "transport")
+        self.fold = cl.Kernel(prg, "fold")
         cpu = bool(self.device.type & cl.device_type.CPU)
         cu = self.device.max_compute_units
         self.local_size = int(local_size or (1 if cpu else 64))
@@ -136,16 +176,17 @@ class OpenCLBackend:
         self.launch_photons = int(launch_photons)
         self.record_path = int(record_path)
         self.n_space, self.n_rad = n_space(ipar), n_radiance(ipar)
+        self.n_acc = NTAL * self.n_space + self.n_rad  # spatial rows, then radiance
         self.seg_len = segment_buffer_len(ipar)
         mf = cl.mem_flags
         self.par_buf = cl.Buffer(self.ctx, mf.READ_ONLY | mf.COPY_HOST_PTR,
                                  hostbuf=np.ascontiguousarray(par, dtype=np.float64))
         self.ipar_buf = cl.Buffer(self.ctx, mf.READ_ONLY | mf.COPY_HOST_PTR,
                                   hostbuf=np.ascontiguousarray(ipar, dtype=np.int64))
-        self.tal_i = np.zeros((NTAL, self.n_space), dtype=np.int64)
-        self.rad_i = np.zeros(max(self.n_rad, 1), dtype=np.int64)
-        self.tal_buf = cl.Buffer(self.ctx, mf.READ_WRITE, self.tal_i.nbytes)
-        self.rad_buf = cl.Buffer(self.ctx, mf.READ_WRITE, self.rad_i.nbytes)
+        self.acc = np.zeros(self.n_acc)  # float64 sums of the current batch (host copy)
+        self.acc_i_buf = cl.Buffer(self.ctx, mf.READ_WRITE, 8 * self.n_acc)
+        self.acc_f_buf = cl.Buffer(self.ctx, mf.READ_WRITE, 8 * self.n_acc)
+        self._clear()
         self.phot = np.zeros((self.launch_photons, PH_LEN))
         self.phot_buf = cl.Buffer(self.ctx, mf.READ_WRITE, self.phot.nbytes)
         gmax = self._global(self.launch_photons)
@@ -160,51 +201,56 @@ class OpenCLBackend:
         g = min(self.global_size, n)
         return -(-g // self.local_size) * self.local_size
 
+    def _clear(self) -> None:
+        self.cl.enqueue_fill_buffer(self.queue, self.acc_i_buf, np.int64(0), 0, 8 * self.n_acc)
+
     def _launch(self, key, first: int, n: int) -> np.ndarray:
-        """Trace photons first .. first+n-1 into zeroed buffers; returns their records."""
+        """Trace photons first .. first+n-1 into the fixed-point buffer; returns their records."""
         cl, q = self.cl, self.queue
-        cl.enqueue_fill_buffer(q, self.tal_buf, np.int64(0), 0, self.tal_i.nbytes)
-        cl.enqueue_fill_buffer(q, self.rad_buf, np.int64(0), 0, self.rad_i.nbytes)
         self.kernel.set_args(np.uint64(key), np.int64(first), np.int64(n), self.par_buf,
-                             self.ipar_buf, self.tal_buf, self.rad_buf, self.phot_buf,
+                             self.ipar_buf, self.acc_i_buf, self.phot_buf,
                              self.seg_buf, np.int32(self.seg_len), self.path_buf)
         cl.enqueue_nd_range_kernel(q, self.kernel, (self._global(n),), (self.local_size,))
         phot = self.phot[:n]
         cl.enqueue_copy(q, phot, self.phot_buf)
         return phot
 
-    def _trace(self, key, first: int, n: int, tal, rad, sc) -> int:
-        """Add photons first .. first+n-1 to float64 sums; returns their collisions."""
+    def _trace(self, key, first: int, n: int, sc, first_launch: bool) -> tuple[int, bool]:
+        """Add photons first .. first+n-1 to the batch; returns (collisions, first_launch)."""
         phot = self._launch(key, first, n)
         if phot[:, PH_BOUND].sum() >= BOUND_LIMIT:  # an int64 tally could overflow
+            self._clear()
             if n == 1:
                 raise ScatterlibError(f"photon {first} scored more than {BOUND_LIMIT:.3g} "
                                       "into the fixed-point tally; use --backend numba")
             h = n // 2
-            return self._trace(key, first, h, tal, rad, sc) + \
-                self._trace(key, first + h, n - h, tal, rad, sc)
-        cl, q = self.cl, self.queue
-        cl.enqueue_copy(q, self.tal_i, self.tal_buf)
-        cl.enqueue_copy(q, self.rad_i, self.rad_buf)
-        q.finish()
-        tal += self.tal_i * (1.0 / FIXED_SCALE)
-        if self.n_rad:
-            rad += self.rad_i * (1.0 / FIXED_SCALE)
+            e1, first_launch = self._trace(key, first, h, sc, first_launch)
+            e2, first_launch = self._trace(key, first + h, n - h, sc, first_launch)
+            return e1 + e2, first_launch
+        if self.n_acc:
+            self.fold(self.queue, (self.n_acc,), None, self.acc_i_buf, self.acc_f_buf,
+                      np.int32(first_launch))
         s = phot[:, :NSC]
         sc[0] += s.sum(axis=0)
         sc[1] += (s * s).sum(axis=0)
-        return int(phot[:, PH_EVENTS].astype(np.int64).sum())
+        return int(phot[:, PH_EVENTS].astype(np.int64).sum()), False
 
     def run(self, key, starts: np.ndarray, counts: np.ndarray):
-        """Yield (tal, rad, sc, events) of each batch, in order."""
+        """Yield (tal, rad, sc, events) of each batch, in order (views, valid until the next)."""
+        tal = self.acc[:NTAL * self.n_space].reshape(NTAL, self.n_space)
+        rad = self.acc[NTAL * self.n_space:]
         for first, count in zip(starts, counts):
-            tal = np.zeros((NTAL, self.n_space))
-            rad = np.zeros(self.n_rad)
             sc = np.zeros((2, NSC))
-            events = 0
+            events, first_launch = 0, True
             for f in range(int(first), int(first + count), self.launch_photons):
                 m = min(self.launch_photons, int(first + count) - f)
-                events += self._trace(key, f, m, tal, rad, sc)
+                e, first_launch = self._trace(key, f, m, sc, first_launch)
+                events += e
+            if first_launch:  # an empty batch
+                self.acc[:] = 0.0
+            else:
+                self.cl.enqueue_copy(self.queue, self.acc, self.acc_f_buf)
+                self.queue.finish()
             yield tal, rad, sc, events
 
     def trace_paths(self, key, first: int, n: int) -> np.ndarray:
@@ -216,6 +262,7 @@ class OpenCLBackend:
         path = np.full((n, self.record_path, REC_LEN), np.nan)
         self.cl.enqueue_copy(self.queue, self.path_buf, path)
         self._launch(key, first, n)
+        self._clear()
         self.cl.enqueue_copy(self.queue, path, self.path_buf)
         self.queue.finish()
         return path

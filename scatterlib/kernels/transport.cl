@@ -12,11 +12,12 @@
  *     SC_*, SCENE_*, NSC, NTAL;
  *   - FIXED_SCALE (tally units per unit weight), PH_BOUND, PH_EVENTS, PH_LEN (layout of the
  *     per-photon record), RECORD_PATH (0 in production; > 0 records the first collisions of
- *     each photon for the same-stream test).
+ *     each photon for the same-stream test), optionally FREE_PATH_LOG (see below).
  *
  * Tallies are int64 fixed point, added with atom_add (cl_khr_int64_base_atomics): integer
  * addition is associative, so the sums do not depend on the work-group size or on the order
- * in which work-items run. Per-photon scalars go to a per-photon record that the host sums in
+ * in which work-items run. The kernel `fold` adds each launch's integer sums to the batch's
+ * float64 sums, element by element in launch order (also deterministic). Per-photon scalars go to a per-photon record that the host sums in
  * photon order. Work-items loop over photons (persistent threads): work-item k of a launch of
  * G work-items traces photons first + k, first + k + G, ...
  */
@@ -26,6 +27,11 @@
 
 #ifndef RECORD_PATH
 #define RECORD_PATH 0
+#endif
+/* FREE_PATH_LOG: the host defines it as __builtin_log on PoCL's CPU device, where that is
+ * the C library's log (the one numba calls), about 4x faster there than PoCL's own log. */
+#ifndef FREE_PATH_LOG
+#define FREE_PATH_LOG log
 #endif
 #define REC_LEN 8 /* x, y, z, ux, uy, uz (incoming), w (pre-collision), isp */
 
@@ -296,8 +302,7 @@ inline double score_track(double x, double y, double z, double ux, double uy, do
 
 __kernel void transport(ulong key, long first_photon, long n_photons,
                         __global const double *par, __global const long *ipar,
-                        __global long *tal, __global long *rad,
-                        __global double *phot, __global double *seg_scratch, int seg_len,
+                        __global long *tal, __global double *phot, __global double *seg_scratch, int seg_len,
                         __global double *path)
 {
     Params P;
@@ -321,6 +326,7 @@ __kernel void transport(ulong key, long first_photon, long n_photons,
     P.track = ipar[I_TRACK] != 0;
     P.unc = ipar[I_UNC] != 0;
     const long nspace = (long)P.n1 * P.n2;
+    __global long *rad = tal + NTAL * nspace; /* radiance follows the NTAL spatial rows */
     const int pencil = P.scene == SCENE_PENCIL;
     const double g = P.g, alb = P.alb;
     __global double *seg = seg_scratch + (long)get_global_id(0) * seg_len;
@@ -349,7 +355,7 @@ __kernel void transport(ulong key, long first_photon, long n_photons,
         double a_rho2 = 0.0, a_r2 = 0.0, bound = 0.0;
         long events = 0;
         for (;;) {
-            double d = -log(next_uniform(&st, gm));
+            double d = -FREE_PATH_LOG(next_uniform(&st, gm));
             if (P.track)
                 bound += score_track(x, y, z, ux, uy, uz, d, w, first, &P, nspace, tal, seg);
             x += d * ux;
@@ -418,4 +424,14 @@ __kernel void transport(ulong key, long first_photon, long n_photons,
         out[PH_BOUND] = bound;
         out[PH_EVENTS] = (double)events;
     }
+}
+
+/* After each launch: add the launch's fixed-point sums to the batch's float64 sums (first
+ * launch of a batch: set them) and clear the fixed-point buffer for the next launch. */
+__kernel void fold(__global long *acc_i, __global double *acc_f, int first_launch)
+{
+    size_t j = get_global_id(0);
+    double v = (double)acc_i[j] * (1.0 / FIXED_SCALE);
+    acc_f[j] = first_launch ? v : acc_f[j] + v;
+    acc_i[j] = 0;
 }
