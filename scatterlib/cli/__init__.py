@@ -22,6 +22,7 @@ COMMANDS = [
     "inspect",
     "merge",
     "fit",
+    "validate",
 ]
 
 
