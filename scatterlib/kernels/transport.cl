@@ -83,11 +83,26 @@ inline void hg_cos_sin(double xi, double g, double *cos_t, double *sin_t)
 
 /* ---------------- azimuth and rotation (scatterlib/frame.py) ---------------- */
 
+/* On x86 CPUs, clang's SLP vectoriser packs the two independent draws below into one
+ * vector 64-bit multiply chain (vpmullq, 15 cycles latency against 3 for a scalar imul),
+ * which made the whole kernel 18 % slower on PoCL. An empty asm that makes the second draw
+ * appear to depend on the first keeps them scalar; it changes no value. */
+#if defined(__x86_64__) && defined(__clang__)
+#define SERIAL_AFTER(v, dep) __asm__("" : "+r"(v) : "r"(dep))
+#else
+#define SERIAL_AFTER(v, dep)
+#endif
+
 inline void random_azimuth(ulong *state, ulong gamma, double *cos_p, double *sin_p)
 {
     for (;;) {
-        double a = next_uniform(state, gamma);
-        double b = next_uniform(state, gamma);
+        ulong s1 = *state + gamma;
+        ulong x1 = mix64(s1);
+        ulong s2 = s1 + gamma;
+        SERIAL_AFTER(s2, x1);
+        *state = s2;
+        double a = ((double)(x1 >> 11) + 0.5) * INV53; /* = next_uniform(state, gamma) */
+        double b = ((double)(mix64(s2) >> 11) + 0.5) * INV53; /* and once more */
         a = 2.0 * a - 1.0;
         b = 2.0 * b - 1.0;
         double q = a * a + b * b;
