@@ -29,6 +29,12 @@ def _save(fig, out_base):
     return paths
 
 
+def _src_label(a, g, ze):
+    zs = pencil_source_depth(a, g)
+    where = "" if ze[0] <= zs <= ze[-1] else " (below the plotted region)"
+    return f"diffusion source z = 1/σt' = {zs:.3g} mfp{where}"
+
+
 def _grid(result):
     re = np.asarray(result.axes["rho"].edges, float)
     ze = np.asarray(result.axes["z"].edges, float)
@@ -69,8 +75,7 @@ def plot_pencil_irradiance(result, out_base) -> list[str]:
                       width=0.004, pivot="mid")
         ax.annotate("", xy=(0, min(ze[-1], 0.6 * ze[-1])), xytext=(0, ze[0]),
                     arrowprops=dict(color="tab:orange", lw=3, arrowstyle="->"))
-        ax.plot([0], [pencil_source_depth(a, g)], "x", color="tab:red", ms=8,
-                label=f"diffusion source z = 1/σt' = {pencil_source_depth(a, g):.3g}")
+        ax.plot([0], [pencil_source_depth(a, g)], "x", color="tab:red", ms=8, label=_src_label(a, g, ze))
         ax.set_xlim(re[0] - 0.05, re[-1])
         ax.set_ylim(ze[-1], ze[0])  # beam enters from the top
         ax.set_xlabel("ρ, distance from the beam axis [mfp]")
@@ -98,8 +103,8 @@ def plot_pencil_fluence_ratio(result, out_base) -> list[str]:
     with np.errstate(divide="ignore", invalid="ignore"):
         ratio = sim / dif
     finite = ratio[np.isfinite(ratio) & (ratio > 0)]
-    span = max(2.0, min(100.0, float(np.nanmax(np.abs(np.log10(finite)))) if finite.size else 2.0))
-    span = 10 ** np.ceil(np.log10(span)) if span > 10 else span
+    dex = float(np.nanmax(np.abs(np.log10(finite)))) if finite.size else 0.3
+    span = float(np.clip(10 ** (np.ceil(dex * 4) / 4), 2.0, 1000.0))  # symmetric about ratio 1
     norm = LogNorm(vmin=1 / span, vmax=span)
     fig, ax = plt.subplots(figsize=(6.5, 7.5), constrained_layout=True)
     m = ax.pcolormesh(re, ze, np.where(ratio > 0, ratio, np.nan).T, norm=norm, cmap="RdBu_r",
@@ -108,8 +113,7 @@ def plot_pencil_fluence_ratio(result, out_base) -> list[str]:
         ax.contour(rc, zc, ratio.T, levels=[1.0], colors="k", linewidths=1.0)
     except (ValueError, TypeError):
         pass
-    ax.plot([0], [pencil_source_depth(a, g)], "x", color="k", ms=8,
-            label=f"diffusion source z = 1/σt' = {pencil_source_depth(a, g):.3g}")
+    ax.plot([0], [pencil_source_depth(a, g)], "x", color="k", ms=8, label=_src_label(a, g, ze))
     ax.set_ylim(ze[-1], ze[0])
     ax.set_xlabel("ρ, distance from the beam axis [mfp]")
     ax.set_ylabel("z, depth along the beam [mfp]")

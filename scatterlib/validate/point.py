@@ -125,7 +125,8 @@ def plot_point_group(comps: list[PointComparison], out_base) -> list[str]:
             if c.g == 0.0 and name == "grosjean_deon":
                 continue  # identical to the moment variant at g = 0
             top.plot(rr, w * f(rr, c.albedo, c.g), _STYLES[name], color=col, lw=1.2)
-        wc = 4 * np.pi * c.r**2
+        # shell mean of 4 pi r^2 phi over r: phi_avg V / dr (comparable with the curves)
+        wc = (4.0 / 3.0) * np.pi * np.diff(c.r_edges**3) / np.diff(c.r_edges)
         top.errorbar(c.r, wc * c.sim, yerr=2 * wc * c.sim_err, fmt="o", ms=3, color=col,
                      mfc="white", elinewidth=1, capsize=0)
     top.set_xscale("log")
@@ -144,7 +145,7 @@ def plot_point_group(comps: list[PointComparison], out_base) -> list[str]:
     if g == 0.0:
         h_mod[-1].set_label(h_mod[-1].get_label() + "  (= d'Eon at g = 0)")
     h_mod += [Line2D([], [], color="k", marker="o", mfc="white", ls="none",
-                     label=r"simulation (shell average, $\pm2\sigma$)")]
+                     label=r"simulation (shell mean of $4\pi r^2\phi$, $\pm2\sigma$)")]
     leg1 = top.legend(handles=h_alb, loc="lower left", fontsize=9)
     top.add_artist(leg1)
     top.legend(handles=h_mod, loc="lower center", fontsize=8.5, framealpha=0.9)
@@ -160,8 +161,8 @@ def plot_point_group(comps: list[PointComparison], out_base) -> list[str]:
             ax.plot(c.r, vals / c.exact - 1, _STYLES[name], color="k", lw=1.1)
         ax.axhline(0, color="0.5", lw=0.8)
         ax.set_xscale("log")
-        ax.set_yscale("symlog", linthresh=0.01)
-        ax.set_ylim(-1.0, 10.0)
+        ax.set_yscale("symlog", linthresh=1e-3, linscale=0.6)
+        ax.set_ylim(-1.0, 1.0)
         ax.set_xlabel("r [mfp]")
         if i == 0:
             ax.set_ylabel("(curve − exact) / exact\n(shell averages)")
