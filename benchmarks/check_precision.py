@@ -1,5 +1,5 @@
 """Float64 accumulation at large photon counts: the albedo-0 pencil beam against its exact
-bin averages (scatterlib.exact_pencil), e.g. at 1e9 photons:
+bin averages (scatterlib.theory.pencil_uncollided_bin_average), e.g. at 1e9 photons:
 
     python benchmarks/check_precision.py --photons 1e9 [--backend numba]
 
@@ -16,7 +16,7 @@ import numpy as np
 from scipy import stats
 
 from scatterlib.config import make_config
-from scatterlib.exact_pencil import uncollided_bin_fluence
+from scatterlib.theory import pencil_uncollided_bin_average
 from scatterlib.simulate import run_simulation
 
 
@@ -31,7 +31,7 @@ def main(argv=None) -> int:
                       grid={"n_theta": 1, "n_phi": 1})
     res = run_simulation(cfg, progress=True)
     ax = res.axes
-    exact = uncollided_bin_fluence(ax["rho"].edges, ax["z"].edges)
+    exact = pencil_uncollided_bin_average(ax["rho"].edges, ax["z"].edges)
     fl = res.tallies["fluence"]
     m = exact > 0
     z = (fl.values[m] - exact[m]) / fl.errors[m]

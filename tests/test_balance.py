@@ -69,12 +69,12 @@ def test_analog_agrees_with_implicit(scene, albedo, g, backend):
 def test_albedo0_pencil_matches_exact_uncollided_bins(backend):
     """Albedo 0: fluence = uncollided beam, known exactly per bin. 2e6 photons; chi2 over the
     rho-bin-0 column below the 0.9999 quantile (false alarm 1e-4); all other bins exactly 0."""
-    from scatterlib.exact_pencil import uncollided_bin_fluence
+    from scatterlib.theory import pencil_uncollided_bin_average
 
     res = simulate(scene="pencil", albedo=0.0, g=0.0, photons=2_000_000, seed=8,
                    backend=backend, grid={"n_theta": 1, "n_phi": 1})
     ax = res.axes
-    exact = uncollided_bin_fluence(ax["rho"].edges, ax["z"].edges)
+    exact = pencil_uncollided_bin_average(ax["rho"].edges, ax["z"].edges)
     fl = res.tallies["fluence"]
     m = exact > 0
     chi2 = float(np.sum((fl.values[m] - exact[m]) ** 2 / fl.errors[m] ** 2))
