@@ -56,7 +56,7 @@ def register(subparsers):
     p.add_argument("--mcmc-variants", default="fixed,free", type=_csv("mcmc-variants", ("fixed", "free")),
                    help="variants that get MCMC (default fixed,free)")
     p.add_argument("--mcmc-ntau", type=float, default=50.0, help="chain length in autocorrelation times (default 50)")
-    p.add_argument("--mcmc-max-steps", type=int, default=10000, help="step budget per chain (default 10000)")
+    p.add_argument("--mcmc-max-steps", type=int, default=5000, help="step budget per chain (default 5000)")
     p.add_argument("--mcmc-walkers", type=int, default=0, help="walkers (default 2 x parameters + 4, >= 8)")
     p.add_argument("--seed", type=int, default=0, help="base seed of the MCMC (default 0)")
     p.add_argument("--jobs", type=int, default=os.cpu_count() or 1, help="worker processes (default: all cores)")

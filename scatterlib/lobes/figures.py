@@ -118,6 +118,7 @@ def fig_lobes(ctx, bins, outdir, paths, variant="fixed"):
     rho, z = ctx.sim.rho, ctx.sim.z
     fig, axes = plt.subplots(1, 2, figsize=(11, 7), sharey=True)
     size = 0.3
+    drawn = [b for b in bins if np.any(ctx.sim.radiance[b] > 0)]
     for ax, power, title in ((axes[0], 1.0, "(a) true shape, each lobe scaled"),
                              (axes[1], 0.25, r"(b) $L^{1/4}$, each lobe scaled")):
         for (i, j) in bins:
@@ -137,7 +138,7 @@ def fig_lobes(ctx, bins, outdir, paths, variant="fixed"):
                 xs = np.concatenate([rho[i] + r * np.sin(th), [rho[i] + r[0] * np.sin(th[0])]])
                 ys = np.concatenate([z[j] + r * np.cos(th), [z[j] + r[0] * np.cos(th[0])]])
                 ax.plot(xs, ys, color=c, lw=1.2 if lab == "simulation" else 1.0,
-                        ls="-" if lab == "simulation" else "--", label=lab if (i, j) == bins[0] else None)
+                        ls="-" if lab == "simulation" else "--", label=lab if drawn and (i, j) == drawn[0] else None)
             ax.plot(rho[i], z[j], "k.", ms=3)
         ax.annotate("", xy=(0, 0.4), xytext=(0, -0.6),
                     arrowprops=dict(arrowstyle="-|>", color="darkorange", lw=2))
@@ -394,6 +395,16 @@ def make_figures(sim_path, fit_path, outdir, n_sub=3, seed=0):
     os.makedirs(outdir, exist_ok=True)
     ctx = _Ctx(sim_path, fit_path, n_sub)
     fb = figure_bins(ctx.sim.rho, ctx.sim.z)
+    ok = np.argwhere(ctx.ds["fitted"].values > 0)
+    if ok.size == 0:
+        return []
+
+    def nearest_fitted(b):
+        r2 = (ctx.sim.rho[ok[:, 0]] - ctx.sim.rho[b[0]]) ** 2 + (ctx.sim.z[ok[:, 1]] - ctx.sim.z[b[1]]) ** 2
+        return tuple(int(v) for v in ok[np.argmin(r2)])
+
+    fb.flatten, fb.corner = nearest_fitted(fb.flatten), nearest_fitted(fb.corner)
+    fb.profiles = [nearest_fitted(b) for b in fb.profiles]
     paths = []
     for variant in ("fixed", "free"):
         if ctx.has(f"sg_{variant}") or ctx.has(f"de_{variant}"):

@@ -94,6 +94,9 @@ def write(maps, path: str, extra_attrs: dict | None = None) -> None:
                 a[k] = float(v)
             for k, v in (extra_attrs or {}).items():
                 a[k] = _attr_value(v)
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes 0600; give the file the usual permissions
         os.replace(tmp, path)
     except BaseException:
         if os.path.exists(tmp):

@@ -41,7 +41,7 @@ class McmcSettings:
     n_tau: float = 50.0
     tau_rtol: float = 0.2
     chunk: int = 200
-    max_steps: int = 10000
+    max_steps: int = 5000
 
     def walkers(self, n_params: int) -> int:
         return self.n_walkers if self.n_walkers > 0 else max(8, 2 * n_params + 4)

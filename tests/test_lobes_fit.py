@@ -1,0 +1,202 @@
+"""Least squares and emcee on synthetic lobes with known parameters.
+
+Statistical tolerances (fixed seeds, so each test is deterministic; the
+false-alarm rates say how often a *correct* implementation would fail for a
+random seed):
+
+* Pulls (x_fit - x_true)/sigma_lsq over N = 60 independent draws per case:
+  |mean| < 0.5 for broad lobes at 1e6 peak counts (the mean of 60 unit normals
+  has sd 0.13: a 3.9 sigma bound, false alarm < 1e-4 per parameter) and
+  |mean| < 0.8 for sharp lobes at 1e6 peak counts. The looser bound is a
+  *known bias*, not noise: weights from the data's own errors (Neyman chi^2)
+  pull sharp-lobe parameters by ~1 sigma at 1e4-1e5 peak counts and ~0.5
+  sigma at 1e6 (table in docs/lobes.md); this test pins it below 0.8 sigma and 0.7 < sd < 1.35 (sd of the sample sd
+  is 0.09; the band is 3.3 sigma each side plus a 5 % allowance for the bias
+  of batch-mean errors at ~1e4 peak counts; false alarm < 1e-3). With ~20
+  parameter checks the suite's false-alarm rate is < 2 %.
+* Coverage of the emcee 68 % intervals over N = 60 draws per model: the
+  number of draws containing the truth is Binomial(60, 0.683) for a correct
+  sampler (mean 41, sd 3.6); we accept 30..52 (3.0 sd each side, two-sided
+  false alarm 0.3 % per parameter, < 2 % for the five parameters together).
+"""
+
+import numpy as np
+import pytest
+
+from scatterlib.lobes import data as D
+from scatterlib.lobes import estimate as E
+from scatterlib.lobes import flags as FL
+from scatterlib.lobes import forward as F
+from scatterlib.lobes import lsq, mcmc
+from scatterlib.lobes import pipeline as P
+from scatterlib.lobes import synthetic as S
+
+GRID = D.AngularGrid.uniform(18, 18, 3)
+
+# (model, variant, true unscaled parameters, fixed axis)
+PULL_CASES = [
+    ("sg", "fixed", [np.log(20.0), np.log(60.0)], 0.4, "sharp"),
+    ("sg", "fixed", [np.log(2.0), np.log(1.5)], -1.0, "broad"),
+    ("sg", "free", [np.log(20.0), np.log(60.0), 0.4], None, "sharp"),
+    ("sg", "free", [np.log(2.0), np.log(1.5), 2.0], None, "broad"),
+    ("de", "fixed", [np.log(20.0), 15.0, 1.0], 0.4, "sharp"),
+    ("de", "fixed", [np.log(2.0), 2.0, -0.5], -1.0, "broad"),
+    ("de", "free", [np.log(20.0), 15.0, 1.0, 0.4], None, "sharp"),
+    ("de", "free", [np.log(2.0), 2.0, -0.5, 2.0], None, "broad"),
+]
+
+
+def _fit_synthetic(spec, x, tp, rng, peak_counts=1e4, grid=GRID):  # noqa: D103
+    Lt = S.true_radiance(spec, x, grid, tp)
+    L, err = S.batch_noise(Lt, grid, rng, peak_counts=peak_counts)
+    data = D.prepare(L, err, grid)
+    tp0, x0 = E.start(spec, data, grid)
+    if spec.variant == "free":
+        x0[-1] = tp0
+    return data, lsq.fit(spec, data, grid, x0, theta_p=tp if spec.variant == "fixed" else None)
+
+
+@pytest.mark.parametrize("case", PULL_CASES, ids=lambda c: f"{c[0]}_{c[1]}_{c[4]}")
+def test_lsq_pulls(case):
+    model, variant, x, tp, kind = case
+    spec = F.ModelSpec(model, variant)
+    rng = np.random.default_rng(1000 + PULL_CASES.index(case))
+    peak, bias_tol = 1e6, (0.8 if kind == "sharp" else 0.5)
+    pulls, chi2r = [], []
+    for _ in range(60):
+        data, r = _fit_synthetic(spec, x, tp, rng, peak_counts=peak)
+        assert r.status & ~(FL.UNRESOLVED) == 0, FL.describe(r.status)
+        xf = r.x.copy()
+        xf[0] += np.log(data.scale)
+        pulls.append((xf - np.array(x)) / r.err)
+        chi2r.append(r.chi2_red)
+    pulls = np.array(pulls)
+    assert np.all(np.abs(pulls.mean(axis=0)) < bias_tol), pulls.mean(axis=0)
+    sd = pulls.std(axis=0, ddof=1)
+    assert np.all((sd > 0.7) & (sd < 1.35)), sd
+    # the correct model fits: reduced chi^2 near 1 (bins with counts, file errors)
+    assert 0.8 < np.median(chi2r) < 1.25
+
+
+def test_seed_estimates_start_close():
+    """The seed's estimates land near the truth for lobes of their own model (no noise)."""
+    grid = D.AngularGrid.uniform(36, 36, 3)
+    spec = F.ModelSpec("sg", "free")
+    Lt = S.true_radiance(spec, [np.log(5.0), np.log(20.0), 0.6], grid)
+    data = D.fold_known_sigma(Lt, 1e-3 * Lt.max() + 1e-2 * Lt, grid)
+    tp, x = E.sg_start(data, grid)
+    assert tp == pytest.approx(0.6, abs=0.02)
+    assert np.exp(x[1]) == pytest.approx(20.0, rel=0.3)
+    spec = F.ModelSpec("de", "free")
+    Lt = S.true_radiance(spec, [np.log(5.0), 6.0, 0.8, -0.6], grid)
+    data = D.fold_known_sigma(Lt, 1e-3 * Lt.max() + 1e-2 * Lt, grid)
+    tp, x, seed = E.de_start(data, grid)
+    assert abs(tp + 0.6) <= np.pi / 36 + 1e-9  # the peak bin's direction
+    assert x[1] == pytest.approx(6.0, rel=0.35) and x[2] == pytest.approx(0.8, abs=0.6)
+    assert np.all(np.isfinite(seed))
+
+
+COVER_GRID = D.AngularGrid.uniform(12, 12, 2)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(
+    "model,x", [("sg", [np.log(10.0), np.log(8.0)]), ("de", [np.log(10.0), 4.0, 0.7])], ids=["sg", "de"]
+)
+def test_mcmc_coverage(model, x):
+    spec = F.ModelSpec(model, "fixed")
+    tp = 0.5
+    rng = np.random.default_rng(77 if model == "sg" else 78)
+    Lt = S.true_radiance(spec, x, COVER_GRID, tp)
+    inside = np.zeros(len(x), int)
+    settings = mcmc.McmcSettings(n_tau=50)
+    n = 60
+    for k in range(n):
+        L, sig = S.gaussian_noise(Lt, COVER_GRID, rng, peak_counts=2e3)
+        data = D.fold_known_sigma(L, sig, COVER_GRID)
+        xt = np.array(x)
+        xt[0] -= np.log(data.scale)
+        x0 = xt + 0.05 * rng.standard_normal(xt.size)
+        r = lsq.fit(spec, data, COVER_GRID, x0, theta_p=tp)
+        res = mcmc.run(spec, data, COVER_GRID, r, seed=[5, k], settings=settings)
+        assert res.converged and res.status == 0
+        assert 0.15 < res.acceptance < 0.8
+        assert res.steps >= 50 * np.max(res.tau)
+        inside += (res.p16 <= xt) & (xt <= res.p84)
+    assert np.all((inside >= 30) & (inside <= 52)), inside
+
+
+STIFF = [
+    ("sharp_1e4", "sg", [np.log(50.0), np.log(1e4), 0.3], 1e4),
+    ("isotropic", "sg", [np.log(1.0), np.log(1e-3), 0.0], 1e4),
+    ("backward", "de", [np.log(3.0), 6.0, 0.5, np.pi], 1e4),
+    ("backward_near_pi", "sg", [np.log(3.0), np.log(20.0), -np.pi + 0.02], 1e4),
+    ("few_counts", "de", [np.log(3.0), 6.0, 0.5, 1.0], 8.0),
+    ("near_isotropic_de", "de", [np.log(1.0), 0.02, 0.1, 0.5], 1e4),
+]
+
+
+@pytest.mark.parametrize("case", STIFF, ids=lambda c: c[0])
+def test_stiff_cases_finite_and_flagged(case):
+    name, model, x, peak = case
+    grid = D.AngularGrid.uniform(18, 18, 3)
+    rng = np.random.default_rng(9)
+    Lt = S.true_radiance(F.ModelSpec(model, "free"), x, grid)
+    L, err = S.batch_noise(Lt, grid, rng, peak_counts=peak)
+    st = P.FitSettings(jobs=1, mcmc_settings=mcmc.McmcSettings(max_steps=600))
+    P._init_worker(grid.theta_edges, grid.phi_edges, st)
+    i, j, out = P.fit_bin((0, 0, L, err, None, True))
+    maps = P.assemble([(0, 0, out)], (1, 1), st)
+    if not out["enough"]:
+        # too few bins with counts: flagged, parameters NaN (not fitted with garbage)
+        assert name in ("few_counts", "sharp_1e4")
+        for key in ("sg_fixed", "de_free"):
+            assert maps[f"{key}_status"][1][0, 0] & FL.NO_SIGNAL
+            assert np.isnan(maps[f"{key}_kappa" if key.startswith("de") else f"{key}_log_mu"][1][0, 0])
+        if name == "sharp_1e4":  # forced fit anyway: finite, and flagged
+            data = D.prepare(L, err, grid)
+            for variant in ("fixed", "free"):
+                spec = F.ModelSpec("sg", variant)
+                tp0, x0 = E.start(spec, data, grid)
+                r = lsq.fit(spec, data, grid, x0, theta_p=tp0)
+                assert np.all(np.isfinite(r.x)) and np.all(np.isfinite(r.cov)) and np.isfinite(r.chi2)
+                assert r.status & (FL.UNRESOLVED | FL.AT_BOUND | FL.LSQ_FAILED | FL.DEGENERATE)
+        return
+    for nm, (dims, arr, _) in maps.items():
+        if "mcmc" in nm and "converged" not in nm and "steps" not in nm:
+            continue  # MCMC values are checked below
+        assert np.all(np.isfinite(arr)), nm
+    for key, (r, mc) in out["fits"].items():
+        assert np.all(np.isfinite(r.x)) and np.all(np.isfinite(r.cov)) and np.isfinite(r.chi2)
+        assert mc is not None
+        vals = np.concatenate([mc.median, mc.p16, mc.p84, mc.tau])
+        assert np.all(np.isfinite(vals)) or mc.status & FL.MCMC_FAILED, key
+        assert -np.pi < r.theta_p <= np.pi
+    if name == "isotropic":
+        assert out["fits"]["sg_fixed"][0].status & (FL.AT_BOUND | FL.DEGENERATE)
+    if name.startswith("backward"):
+        tp = out["fits"][f"{model}_free"][0].theta_p
+        assert abs(np.angle(np.exp(1j * (tp - x[-1])))) < 0.05
+
+
+def test_zero_bins_excluded_policy():
+    spec = F.ModelSpec("sg", "fixed")
+    rng = np.random.default_rng(3)
+    Lt = S.true_radiance(spec, [np.log(20.0), np.log(60.0)], GRID, 0.4)
+    L, err = S.batch_noise(Lt, GRID, rng, peak_counts=1e4)
+    for policy in D.ZERO_POLICIES:
+        data = D.prepare(L, err, GRID, policy)
+        assert np.all(data.sigma[data.used] > 0) and np.all(np.isfinite(data.d))
+        r = lsq.fit(spec, data, GRID, [0.0, np.log(30.0)], theta_p=0.4)
+        assert np.exp(r.x[1]) == pytest.approx(60.0, rel=0.1)
+    empty = D.prepare(np.zeros_like(L), np.zeros_like(L), GRID)
+    assert empty.n_nonzero == 0 and np.all(np.isfinite(empty.sigma))
+
+
+def test_log_residuals_option():
+    spec = F.ModelSpec("de", "fixed")
+    rng = np.random.default_rng(5)
+    data, r_lin = _fit_synthetic(spec, [np.log(20.0), 15.0, 1.0], 0.4, rng)
+    r_log = lsq.fit(spec, data, GRID, r_lin.x, theta_p=0.4, residuals="log")
+    assert np.all(np.abs(r_log.x - r_lin.x) < 5 * r_lin.err)
+    assert r_log.chi2 >= r_lin.chi2 * 0.999  # reported chi^2 is the linear one: LSQ-linear minimises it
