@@ -183,10 +183,17 @@ class OpenCLBackend:
                                  hostbuf=np.ascontiguousarray(par, dtype=np.float64))
         self.ipar_buf = cl.Buffer(self.ctx, mf.READ_ONLY | mf.COPY_HOST_PTR,
                                   hostbuf=np.ascontiguousarray(ipar, dtype=np.int64))
-        self.acc = np.zeros(self.n_acc)  # float64 sums of the current batch (host copy)
         self.acc_i_buf = cl.Buffer(self.ctx, mf.READ_WRITE, 8 * self.n_acc)
-        self.acc_f_buf = cl.Buffer(self.ctx, mf.READ_WRITE, 8 * self.n_acc)
         self._clear()
+        # two slots, so that batch b + 1 runs on the device while the caller takes batch b:
+        # float64 tally sums, scalar sums (NSC sums, NSC squares, collisions), overflow flag
+        self.slots = []
+        for _ in range(2):
+            acc, sums, flag = np.zeros(self.n_acc), np.zeros(2 * NSC + 1), np.zeros(1, np.int32)
+            self.slots.append((acc, sums, flag, cl.Buffer(self.ctx, mf.READ_WRITE, acc.nbytes),
+                               cl.Buffer(self.ctx, mf.READ_WRITE, sums.nbytes),
+                               cl.Buffer(self.ctx, mf.READ_WRITE, flag.nbytes)))
+        self.reduce = cl.Kernel(prg, "reduce_photons")
         self.phot = np.zeros((self.launch_photons, PH_LEN))
         self.phot_buf = cl.Buffer(self.ctx, mf.READ_WRITE, self.phot.nbytes)
         gmax = self._global(self.launch_photons)
@@ -204,54 +211,93 @@ class OpenCLBackend:
     def _clear(self) -> None:
         self.cl.enqueue_fill_buffer(self.queue, self.acc_i_buf, np.int64(0), 0, 8 * self.n_acc)
 
-    def _launch(self, key, first: int, n: int) -> np.ndarray:
-        """Trace photons first .. first+n-1 into the fixed-point buffer; returns their records."""
-        cl, q = self.cl, self.queue
+    def _transport(self, key, first: int, n: int) -> None:
+        """Enqueue the tracing of photons first .. first+n-1 into the fixed-point buffer."""
         self.kernel.set_args(np.uint64(key), np.int64(first), np.int64(n), self.par_buf,
                              self.ipar_buf, self.acc_i_buf, self.phot_buf,
                              self.seg_buf, np.int32(self.seg_len), self.path_buf)
-        cl.enqueue_nd_range_kernel(q, self.kernel, (self._global(n),), (self.local_size,))
+        self.cl.enqueue_nd_range_kernel(self.queue, self.kernel, (self._global(n),),
+                                        (self.local_size,))
+
+    def _fold(self, acc_buf, first_launch: bool) -> None:
+        self.fold(self.queue, (self.n_acc,), None, self.acc_i_buf, acc_buf,
+                  np.int32(first_launch))
+
+    def _submit(self, key, first: int, count: int, slot) -> object:
+        """Enqueue a whole batch (launches, reductions, folds, copies); returns the last event."""
+        acc, sums, flag, acc_buf, sums_buf, flag_buf = slot
+        for f in range(first, first + count, self.launch_photons):
+            m = min(self.launch_photons, first + count - f)
+            self._transport(key, f, m)
+            self.reduce(self.queue, (1,), (1,), self.phot_buf, np.int64(m), sums_buf,
+                        np.int32(f == first), np.float64(BOUND_LIMIT), flag_buf)
+            self._fold(acc_buf, f == first)
+        cl, q = self.cl, self.queue
+        cl.enqueue_copy(q, acc, acc_buf, is_blocking=False)
+        cl.enqueue_copy(q, sums, sums_buf, is_blocking=False)
+        return cl.enqueue_copy(q, flag, flag_buf, is_blocking=False)
+
+    def _trace_checked(self, key, first: int, n: int, acc_buf, sc, first_launch: bool):
+        """Safe path: photons first .. first+n-1 checked launch by launch on the host, split
+        in halves while the overflow bound is too large; returns (collisions, first_launch)."""
+        cl, q = self.cl, self.queue
+        self._transport(key, first, n)
         phot = self.phot[:n]
         cl.enqueue_copy(q, phot, self.phot_buf)
-        return phot
-
-    def _trace(self, key, first: int, n: int, sc, first_launch: bool) -> tuple[int, bool]:
-        """Add photons first .. first+n-1 to the batch; returns (collisions, first_launch)."""
-        phot = self._launch(key, first, n)
         if phot[:, PH_BOUND].sum() >= BOUND_LIMIT:  # an int64 tally could overflow
             self._clear()
             if n == 1:
                 raise ScatterlibError(f"photon {first} scored more than {BOUND_LIMIT:.3g} "
                                       "into the fixed-point tally; use --backend numba")
             h = n // 2
-            e1, first_launch = self._trace(key, first, h, sc, first_launch)
-            e2, first_launch = self._trace(key, first + h, n - h, sc, first_launch)
+            e1, first_launch = self._trace_checked(key, first, h, acc_buf, sc, first_launch)
+            e2, first_launch = self._trace_checked(key, first + h, n - h, acc_buf, sc,
+                                                   first_launch)
             return e1 + e2, first_launch
-        if self.n_acc:
-            self.fold(self.queue, (self.n_acc,), None, self.acc_i_buf, self.acc_f_buf,
-                      np.int32(first_launch))
-        s = phot[:, :NSC]
-        sc[0] += s.sum(axis=0)
-        sc[1] += (s * s).sum(axis=0)
+        self._fold(acc_buf, first_launch)
+        for r in phot[:, :NSC]:  # photon order, as the reduction kernel
+            sc[0] += r
+            sc[1] += r * r
         return int(phot[:, PH_EVENTS].astype(np.int64).sum()), False
 
+    def _retrace(self, key, first: int, count: int, slot):
+        """Trace a batch again on the safe path (after its overflow flag was raised)."""
+        acc, sums, flag, acc_buf, sums_buf, flag_buf = slot
+        self.queue.finish()
+        sc = np.zeros((2, NSC))
+        events, first_launch = 0, True
+        for f in range(first, first + count, self.launch_photons):
+            m = min(self.launch_photons, first + count - f)
+            e, first_launch = self._trace_checked(key, f, m, acc_buf, sc, first_launch)
+            events += e
+        self.cl.enqueue_copy(self.queue, acc, acc_buf)
+        sums[:NSC], sums[NSC:2 * NSC], sums[2 * NSC] = sc[0], sc[1], events
+
     def run(self, key, starts: np.ndarray, counts: np.ndarray):
-        """Yield (tal, rad, sc, events) of each batch, in order (views, valid until the next)."""
-        tal = self.acc[:NTAL * self.n_space].reshape(NTAL, self.n_space)
-        rad = self.acc[NTAL * self.n_space:]
-        for first, count in zip(starts, counts):
-            sc = np.zeros((2, NSC))
-            events, first_launch = 0, True
-            for f in range(int(first), int(first + count), self.launch_photons):
-                m = min(self.launch_photons, int(first + count) - f)
-                e, first_launch = self._trace(key, f, m, sc, first_launch)
-                events += e
-            if first_launch:  # an empty batch
-                self.acc[:] = 0.0
-            else:
-                self.cl.enqueue_copy(self.queue, self.acc, self.acc_f_buf)
-                self.queue.finish()
-            yield tal, rad, sc, events
+        """Yield (tal, rad, sc, events) of each batch, in order (views, valid until the next).
+
+        Batch b + 1 is enqueued before batch b is handed over, so the device works while the
+        caller accumulates.
+        """
+        ns = NTAL * self.n_space
+        pending = None
+        for b in range(len(starts) + 1):
+            if b < len(starts):
+                slot = self.slots[b % 2]
+                if counts[b] > 0:
+                    done = self._submit(key, int(starts[b]), int(counts[b]), slot)
+                else:
+                    slot[0][:], slot[1][:], slot[2][:], done = 0.0, 0.0, 0, None
+                nxt = (b, slot, done)
+            if pending is not None:
+                pb, (acc, sums, flag, *_), done = pending
+                if done is not None:
+                    done.wait()
+                if flag[0]:
+                    self._retrace(key, int(starts[pb]), int(counts[pb]), pending[1])
+                sc = np.stack([sums[:NSC], sums[NSC:2 * NSC]])
+                yield acc[:ns].reshape(NTAL, self.n_space), acc[ns:], sc, int(sums[2 * NSC])
+            pending = nxt if b < len(starts) else None
 
     def trace_paths(self, key, first: int, n: int) -> np.ndarray:
         """(n, record_path, REC_LEN) records of the first collisions of photons first.. (tests).
@@ -261,7 +307,7 @@ class OpenCLBackend:
         assert 0 < self.record_path and n <= self.launch_photons
         path = np.full((n, self.record_path, REC_LEN), np.nan)
         self.cl.enqueue_copy(self.queue, self.path_buf, path)
-        self._launch(key, first, n)
+        self._transport(key, first, n)
         self._clear()
         self.cl.enqueue_copy(self.queue, path, self.path_buf)
         self.queue.finish()

@@ -450,3 +450,40 @@ __kernel void fold(__global long *acc_i, __global double *acc_f, int first_launc
     acc_f[j] = first_launch ? v : acc_f[j] + v;
     acc_i[j] = 0;
 }
+
+/* After each launch (one work-item): add the launch's per-photon records to the batch's
+ * scalar sums in photon order, as the numba tracer does (sums[q] += v, sums[NSC + q] += v*v;
+ * sums[2 NSC] = collisions), and raise *flag if the launch's overflow bound reached
+ * bound_limit (the host then traces the batch again in smaller launches). */
+__kernel void reduce_photons(__global const double *phot, long n, __global double *sums,
+                             int first_launch, double bound_limit, __global int *flag)
+{
+    if (get_global_id(0) != 0)
+        return;
+    double s[NSC], q[NSC];
+    double events = first_launch ? 0.0 : sums[2 * NSC];
+    for (int k = 0; k < NSC; k++) {
+        s[k] = first_launch ? 0.0 : sums[k];
+        q[k] = first_launch ? 0.0 : sums[NSC + k];
+    }
+    double bound = 0.0;
+    for (long i = 0; i < n; i++) {
+        __global const double *r = phot + i * PH_LEN;
+        for (int k = 0; k < NSC; k++) {
+            double v = r[k];
+            s[k] += v;
+            q[k] += v * v;
+        }
+        events += r[PH_EVENTS];
+        bound += r[PH_BOUND];
+    }
+    for (int k = 0; k < NSC; k++) {
+        sums[k] = s[k];
+        sums[NSC + k] = q[k];
+    }
+    sums[2 * NSC] = events;
+    if (first_launch)
+        *flag = 0;
+    if (bound >= bound_limit)
+        *flag = 1;
+}
