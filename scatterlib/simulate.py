@@ -18,6 +18,7 @@ from scatterlib.config import SimConfig
 from scatterlib.kernel_params import build_params, n_radiance, n_space
 from scatterlib.rng import run_key
 from scatterlib.tally import BatchAccumulator, Result, finalize
+from scatterlib.theory.cutoff import cutoff_fluence_bias
 
 
 def batch_layout(photons: int, batches: int) -> tuple[np.ndarray, np.ndarray]:
@@ -79,6 +80,9 @@ def run_simulation(cfg: SimConfig, progress: bool = False) -> Result:
         "software_version": __version__,
         "created_utc": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
         "trace_seconds": trace_seconds, "config": cfg.to_json(),
+        # diffusion estimate of phi_R - phi_inf at 1 mfp from the source (theory/cutoff.py)
+        "cutoff_fluence_bias": float(cutoff_fluence_bias(1.0, cfg.albedo, cfg.g,
+                                                         cfg.cutoff_radius)[()]),
     })
     result.attrs.update(backend.attrs())
     return result

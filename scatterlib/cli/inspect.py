@@ -71,6 +71,8 @@ def summary_lines(path: str) -> list[str]:
         f"{(absorbed + escaped - 1) / max(total_err, 1e-300):+.1f} sigma)",
         f"  integral sigma_a phi dV over the grid  {grid_absorption(res):.6g}   "
         f"(absorbed inside the grid: {inside:.6g})",
+        f"  cut-off bias of the fluence at 1 mfp (diffusion estimate, theory/cutoff.py): "
+        f"{a.get('cutoff_fluence_bias', float('nan')):.3g} mfp^-2",
         "moments of the absorption position (physics.md section 4):",
     ]
     exact = exact_moments(a["scene"], a["albedo"], a["g"])

@@ -13,6 +13,7 @@ from scatterlib.theory.bins import (
     pencil_uncollided_bin_average,
     shell_average,
 )
+from scatterlib.theory.cutoff import cutoff_fluence_bias
 from scatterlib.theory.diffusion import (
     diffusion_coefficient_classical,
     diffusion_coefficient_deon,
@@ -49,5 +50,5 @@ __all__ = [
     "pencil_source_depth", "pencil_source_weight", "fluence_pencil_diffusion",
     "irradiance_pencil_diffusion", "shell_average", "cell_average",
     "pencil_uncollided_bin_average", "fluence_pencil_diffusion_bins",
-    "irradiance_pencil_diffusion_bins",
+    "irradiance_pencil_diffusion_bins", "cutoff_fluence_bias",
 ]

@@ -28,18 +28,21 @@ class Reduced:
     albedo_reduced: float
 
 
-def check_albedo_g(albedo: float, g: float) -> tuple[float, float]:
+def check_albedo_g(albedo: float, g: float, allow_albedo_one: bool = False) -> tuple[float, float]:
+    """Validate (albedo, g); albedo 1 only where a formula stays finite and asks for it."""
     albedo = float(albedo)
     g = float(g)
-    if not math.isfinite(albedo) or not (0.0 <= albedo < 1.0):
-        raise TheoryParameterError(f"albedo must be in [0, 1), got {albedo!r}")
+    top_ok = albedo <= 1.0 if allow_albedo_one else albedo < 1.0
+    if not math.isfinite(albedo) or not (0.0 <= albedo and top_ok):
+        interval = "[0, 1]" if allow_albedo_one else "[0, 1)"
+        raise TheoryParameterError(f"albedo must be in {interval}, got {albedo!r}")
     if not math.isfinite(g) or not (abs(g) < 1.0):
         raise TheoryParameterError(f"Henyey-Greenstein g must satisfy |g| < 1, got {g!r}")
     return albedo, g
 
 
-def reduced(albedo: float, g: float) -> Reduced:
-    albedo, g = check_albedo_g(albedo, g)
+def reduced(albedo: float, g: float, allow_albedo_one: bool = False) -> Reduced:
+    albedo, g = check_albedo_g(albedo, g, allow_albedo_one)
     ss_r = albedo * (1.0 - g)
     st_r = 1.0 - albedo * g
     return Reduced(1.0 - albedo, albedo, ss_r, st_r, ss_r / st_r)

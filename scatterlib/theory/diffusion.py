@@ -20,9 +20,9 @@ __all__ = [
 ]
 
 
-def diffusion_coefficient_classical(albedo: float, g: float) -> float:
-    """D = 1/(3 sigma_t'), sigma_t' = 1 - albedo g."""
-    return 1.0 / (3.0 * reduced(albedo, g).sigma_t_reduced)
+def diffusion_coefficient_classical(albedo: float, g: float, allow_albedo_one: bool = False) -> float:
+    """D = 1/(3 sigma_t'), sigma_t' = 1 - albedo g (finite at albedo 1 when asked for)."""
+    return 1.0 / (3.0 * reduced(albedo, g, allow_albedo_one).sigma_t_reduced)
 
 
 def diffusion_coefficient_moment(albedo: float, g: float) -> float:
