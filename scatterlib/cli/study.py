@@ -1,0 +1,92 @@
+"""``scatterlib study``: convergence (error against time) and extreme-case summaries."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+from scatterlib.errors import ScatterlibError
+
+
+def register(sub) -> None:
+    p = sub.add_parser("study", help="error-vs-time and extreme-case studies over many files",
+                       description="Summaries across many simulation files (issue 7).")
+    s = p.add_subparsers(dest="study", metavar="STUDY", required=True)
+    c = s.add_parser("convergence", help="error against trace time, figure-of-merit table",
+                     description="RMS relative error against exact results (point: shell "
+                                 "fluence; pencil: absorption moments) against trace time, "
+                                 "per backend, estimator and weighting.")
+    c.add_argument("inputs", nargs="+", help="simulation HDF5 files of the sweep")
+    c.add_argument("--out-dir", required=True, help="folder for figure and tables")
+    c.set_defaults(func=run_convergence)
+    e = s.add_parser("extremes", help="table and figure of the extreme-case suite",
+                     description="Finite outputs, moments against exact values, escape and "
+                                 "cut-off bias, and lobe-fit flags of extreme (g, albedo).")
+    e.add_argument("inputs", nargs="+", help="simulation HDF5 files")
+    e.add_argument("--fits", nargs="*", default=[],
+                   help="fit files; matched to a simulation by the fit's source_file attribute")
+    e.add_argument("--out-dir", required=True, help="folder for figure and tables")
+    e.set_defaults(func=run_extremes)
+
+
+def _out_dir(path: str) -> Path:
+    d = Path(path)
+    try:
+        d.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise ScatterlibError(f"cannot create {d}: {exc.strerror}") from None
+    return d
+
+
+def run_convergence(args) -> int:
+    from scatterlib.io import read_result
+    from scatterlib.studies import convergence as cv
+
+    out = _out_dir(args.out_dir)
+    points = []
+    for i, path in enumerate(args.inputs, 1):
+        print(f"study convergence: {i}/{len(args.inputs)} {path}", file=sys.stderr)
+        points.append(cv.study_point(path, read_result(path)))
+    cv.write_csv(out / "convergence_runs.csv", cv.points_as_rows(points))
+    rows = cv.method_table(points)
+    cv.write_csv(out / "figure_of_merit.csv", rows)
+    cv.plot(points, str(out / "convergence"))
+    print(f"{'scene':7s} {'backend':7s} {'estimator':13s} {'weighting':9s} "
+          f"{'FOM [1/s]':>10s} {'ratio':>6s}")
+    for r in rows:
+        print(f"{r['scene']:7s} {r['backend']:7s} {r['estimator']:13s} {r['weighting']:9s} "
+              f"{r['fom_median']:10.4g} {r['fom_ratio_to_best']:6.2f}")
+    return 0
+
+
+def run_extremes(args) -> int:
+    import csv
+
+    import h5py
+
+    from scatterlib.io import read_result
+    from scatterlib.studies import extremes as ex
+
+    out = _out_dir(args.out_dir)
+    fit_of = {}
+    for fp in args.fits:
+        with h5py.File(fp, "r") as f:
+            src = f.attrs.get("source_file", "")
+        fit_of[str(Path(str(src)).resolve())] = fp
+    rows = []
+    for i, path in enumerate(args.inputs, 1):
+        print(f"study extremes: {i}/{len(args.inputs)} {path}", file=sys.stderr)
+        rows.append(ex.study_row(path, read_result(path), fit_of.get(str(Path(path).resolve()))))
+    keys = sorted({k for r in rows for k in r}, key=lambda k: (k not in rows[0], k))
+    keys = [k for k in rows[0]] + [k for k in keys if k not in rows[0]]
+    with open(out / "extremes.csv", "w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=keys)
+        w.writeheader()
+        for r in rows:
+            w.writerow(r)
+    ex.plot(rows, str(out / "extremes"))
+    bad = [r for r in rows if not r["all_finite"] or r.get("fit_nonfinite_values", 0)]
+    worst = max((r["max_abs_moment_z"] for r in rows if r["moments_checked"]), default=0.0)
+    print(f"study extremes: {len(rows)} runs, {len(bad)} with non-finite values, "
+          f"largest moment |z| = {worst:.2f}")
+    return 1 if bad else 0

@@ -1,0 +1,1 @@
+"""Studies across many simulation files: convergence (error against time) and extreme cases."""
