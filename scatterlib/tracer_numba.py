@@ -303,6 +303,10 @@ class NumbaBackend:
         self.rad = np.zeros((self.width, n_radiance(ipar)))
         self.sc = np.zeros((self.width, 2, NSC))
         self.events = np.zeros(self.width, dtype=np.int64)
+        # compile (or load from the cache) now, so trace_seconds times tracing alone
+        empty = np.zeros(1, dtype=np.int64)
+        trace_batches(np.uint64(0), empty, empty, par, ipar, self.tal[:1], self.rad[:1],
+                      self.sc[:1], self.events[:1], self.seg_len)
 
     def attrs(self) -> dict:
         return {"device": f"CPU, {self.width} numba threads"}
