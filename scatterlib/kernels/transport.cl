@@ -33,6 +33,16 @@
 #ifndef FREE_PATH_LOG
 #define FREE_PATH_LOG log
 #endif
+/* On x86 with clang (PoCL's CPU device), OpenCL's sqrt and rint are out-of-line library
+ * calls; clang's builtins are the single instructions (vsqrtsd, vroundsd) with the same
+ * correctly rounded results. Other compilers get the OpenCL built-ins. */
+#if defined(__x86_64__) && defined(__clang__)
+#define SQRT __builtin_sqrt
+#define RINT __builtin_rint
+#else
+#define SQRT sqrt
+#define RINT rint
+#endif
 #define REC_LEN 8 /* x, y, z, ux, uy, uz (incoming), w (pre-collision), isp */
 
 #define GOLDEN 0x9E3779B97F4A7C15UL
@@ -78,7 +88,7 @@ inline void hg_cos_sin(double xi, double g, double *cos_t, double *sin_t)
     double omm = 2.0 * (1.0 - g) * (1.0 - g) * (1.0 - xi) * ((1.0 + g) * xi + (1.0 - xi)) * inv_d2;
     double opm = 2.0 * (1.0 + g) * (1.0 + g) * xi * ((1.0 - g) * (1.0 - xi) + xi) * inv_d2;
     *cos_t = omm < opm ? 1.0 - omm : opm - 1.0;
-    *sin_t = sqrt(omm * opm);
+    *sin_t = SQRT(omm * opm);
 }
 
 /* ---------------- azimuth and rotation (scatterlib/frame.py) ---------------- */
@@ -128,7 +138,7 @@ inline void rotate(double *ux, double *uy, double *uz,
     double vx = cp * t1x + sp * t2x + cos_t * x;
     double vy = cp * t1y + sp * t2y + cos_t * y;
     double vz = cp * t1z + sp * t2z + cos_t * z;
-    double inv = 1.0 / sqrt(vx * vx + vy * vy + vz * vz);
+    double inv = 1.0 / SQRT(vx * vx + vy * vy + vz * vz);
     *ux = vx * inv;
     *uy = vy * inv;
     *uz = vz * inv;
@@ -139,7 +149,7 @@ inline void rotate(double *ux, double *uy, double *uz,
 /* Add a value to an int64 fixed-point tally (round to nearest; zeros cost nothing). */
 inline void fx_add(__global long *p, double v)
 {
-    long q = (long)rint(v * FIXED_SCALE);
+    long q = (long)RINT(v * FIXED_SCALE);
     if (q != 0)
         atom_add((volatile __global long *)p, q);
 }
@@ -159,14 +169,14 @@ inline int space_bin(double x, double y, double z, const Params *P, double *rad1
         int iz = (int)fz;
         if (iz >= P->n2)
             return -1;
-        double rho = sqrt(rho2);
+        double rho = SQRT(rho2);
         int ir = (int)(rho / P->d1);
         if (ir >= P->n1)
             ir = P->n1 - 1;
         *rad1 = rho;
         return ir * P->n2 + iz;
     }
-    double r = sqrt(x * x + y * y + z * z);
+    double r = SQRT(x * x + y * y + z * z);
     *rad1 = r;
     if (r >= P->max1)
         return -1;
@@ -224,7 +234,7 @@ inline int add_roots(double a, double b, double c, double tmax, __global double 
     double disc = b * b - 4.0 * a * c;
     if (disc <= 0.0)
         return n;
-    double q = -0.5 * (b + copysign(sqrt(disc), b));
+    double q = -0.5 * (b + copysign(SQRT(disc), b));
     if (q == 0.0)
         return n;
     double t1 = q / a;
@@ -267,8 +277,8 @@ inline double score_track(double x, double y, double z, double ux, double uy, do
     int n = 0;
     seg[n++] = 0.0;
     if (a > 0.0) {
-        int k0 = max(1, (int)(sqrt(fmax(q_lo, 0.0)) / P->d1));
-        int k1 = min(P->n1, (int)(sqrt(q_hi) / P->d1) + 1);
+        int k0 = max(1, (int)(SQRT(fmax(q_lo, 0.0)) / P->d1));
+        int k1 = min(P->n1, (int)(SQRT(q_hi) / P->d1) + 1);
         for (int k = k0; k <= k1; k++) {
             double re = k * P->d1;
             n = add_roots(a, b, c0 - re * re, d, seg, n);
@@ -360,7 +370,7 @@ __kernel void transport(ulong key, long first_photon, long n_photons,
             uz = 2.0 * xi - 1.0;
             double cp, sp;
             random_azimuth(&st, gm, &cp, &sp);
-            double s = sqrt((1.0 - uz) * (1.0 + uz));
+            double s = SQRT((1.0 - uz) * (1.0 + uz));
             ux = s * cp;
             uy = s * sp;
         }
