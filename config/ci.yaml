@@ -12,6 +12,8 @@ pencil:
   photons: 20_000
   # Two chunks per point, so that the merge rule is exercised.
   chunks: 2
+  # Coarser spatial grid than the default (8 x 20 instead of 15 x 40 bins), so the fits are fast.
+  set: {grid.n_rho: 8, grid.n_z: 20}
 
 point:
   enabled: true
@@ -19,3 +21,11 @@ point:
   albedo: [0.5, 0.9]
   photons: 20_000
   chunks: 2
+
+fit:
+  enabled: true
+  args: ["--mcmc", "none"]
+  # emcee at one point, on one bin and one variant, so that the MCMC path is exercised.
+  mcmc_points:
+    - {g: 0.9, albedo: 0.5}
+  mcmc_args: ["--mcmc", "list", "--mcmc-bin", "2,7", "--mcmc-variants", "fixed"]

@@ -21,13 +21,15 @@ pencil:
   # Single-scattering albedos, each in [0, 1].
   albedo: [0.3, 0.5, 0.9, 0.99]
   # Photons per (g, albedo) point, summed over its chunks (underscores are allowed).
-  photons: 400_000
+  # The cost grows with albedo: with implicit capture a photon makes ~10 collisions at
+  # albedo 0.3 and ~500 at 0.99, so the albedo-0.99 points dominate the tracing time.
+  photons: 2_000_000
   # Independent chunk jobs per point, merged afterwards (more chunks spread a point over more
   # cores or cluster nodes; the merged result does not depend on it beyond its random stream).
   chunks: 2
   # Optional scene/config YAML for `scatterlib simulate --config` (grid, bins, ...); null = defaults.
   scene_config: null
-  # Extra `scatterlib simulate --set key=value` overrides, e.g. {n_theta: 36}; {} = none.
+  # Extra `scatterlib simulate --set key=value` overrides, e.g. {grid.n_rho: 30}; {} = none.
   set: {}
 
 # Isotropic point source: fluence phi(r) and radial irradiance, for the validation figures.
@@ -37,7 +39,7 @@ point:
   g: [0.0, 0.5, 0.9]
   # The validation figures' albedos (the seed report's Figure 4.2).
   albedo: [0.1, 0.5, 0.9, 0.99]
-  photons: 400_000
+  photons: 1_000_000
   chunks: 2
   scene_config: null
   set: {}
@@ -56,8 +58,15 @@ simulate:
 # `scatterlib fit` of every pencil point (lobe models, fits.h5 and figures).
 fit:
   enabled: true
-  # Extra arguments appended to every `scatterlib fit` call, e.g. ["--mcmc-bins", "coarse"].
-  args: []
+  # Extra arguments of every `scatterlib fit` call (see `scatterlib fit --help`). emcee on the
+  # default bins takes ~8 CPU minutes per point, so the default sweep fits by least squares
+  # only (with Jacobian uncertainties) everywhere except at `mcmc_points`.
+  args: ["--mcmc", "none"]
+  # Points (g, albedo) fitted with `mcmc_args` instead of `args`: the seed report's case.
+  mcmc_points:
+    - {g: 0.9, albedo: 0.5}
+  # Arguments at `mcmc_points`; [] = scatterlib fit's default emcee (coarse sub-grid + figure bins).
+  mcmc_args: []
 
 # `scatterlib validate` (point figures per g, pencil figures per point, tables).
 validate:
@@ -75,6 +84,6 @@ resources:
   simulate: {threads: 1, mem_mb: 2000, runtime: 60}
   merge: {threads: 1, mem_mb: 2000, runtime: 10}
   inspect: {threads: 1, mem_mb: 1000, runtime: 5}
-  fit: {threads: 1, mem_mb: 4000, runtime: 60}
+  fit: {threads: 2, mem_mb: 4000, runtime: 60}
   validate: {threads: 1, mem_mb: 2000, runtime: 20}
   summarize: {threads: 1, mem_mb: 2000, runtime: 10}

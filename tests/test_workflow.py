@@ -228,6 +228,12 @@ def test_rerun_only_what_changed(tmp_path, fake_cli):
     assert sorted(re.search(r"--chunk (\d+)", c).group(1) for c in chunks) == ["0", "1", "2"]
     assert sum(int(re.search(r"--photons (\d+)", c).group(1)) for c in chunks) == 100
     assert len({re.search(r"--seed (\d+)", c).group(1) for c in chunks}) == 1
+    # emcee only at fit.mcmc_points (g = 0.9, albedo = 0.5 in config.yaml), least squares elsewhere.
+    fits = {re.search(r"g[-0-9.e]+_a[0-9.e]+", line).group(0): line for line in lines if line.startswith("fit ")}
+    assert sorted(fits) == ["g0.9_a0.5", "g0.9_a0.9", "g0_a0.5", "g0_a0.9"]
+    assert "--mcmc none" not in fits["g0.9_a0.5"]
+    assert all("--mcmc none" in line for key, line in fits.items() if key != "g0.9_a0.5")
+    assert all("--jobs 2" in line for line in fits.values())
     # Results laid out by scene, g and albedo.
     assert (outdir / "pencil" / "g0.9_a0.5" / "sim.h5").is_file()
     assert (outdir / "pencil" / "g0.9_a0.5" / "fits.h5").is_file()

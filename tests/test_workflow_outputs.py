@@ -125,4 +125,7 @@ def test_report_embeds_every_figure(outdir, config):
     figures += list(outdir.glob("summary/*.png"))
     assert figures
     for fig in figures:
-        assert fig.name in html, f"{fig} not in the report"
+        # Each result is a JSON entry keyed by its path, with its labels and the image embedded.
+        key = f'"{fig.relative_to(ROOT) if fig.is_relative_to(ROOT) else fig}": {{"name": "{fig.name}"'
+        assert key in html, f"{fig} not in the report"
+    assert html.count("base64,") >= len(figures)

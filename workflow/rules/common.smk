@@ -98,6 +98,15 @@ def extra_args(step):
     return shlex.join(config[step].get("args", []))
 
 
+def fit_args(wildcards):
+    """`fit.mcmc_args` at the points listed in `fit.mcmc_points`, `fit.args` elsewhere."""
+    fit = config["fit"]
+    here = (wildcards.g, wildcards.albedo)
+    if any((fmt(p["g"]), fmt(p["albedo"])) == here for p in fit.get("mcmc_points", [])):
+        return shlex.join(fit.get("mcmc_args", []))
+    return shlex.join(fit.get("args", []))
+
+
 def res(step, key):
     return config["resources"][step][key]
 

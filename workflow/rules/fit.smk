@@ -20,7 +20,7 @@ rule fit:
     benchmark:
         f"{OUT}/benchmarks/fit/pencil/g{{g}}_a{{albedo}}.tsv"
     params:
-        args=extra_args("fit"),
+        args=fit_args,
     threads: res("fit", "threads")
     resources:
         mem_mb=res("fit", "mem_mb"),
@@ -29,4 +29,4 @@ rule fit:
         "../envs/scatterlib.yaml"
     shell:
         "scatterlib fit {input} -o {output.fits} --figures {output.figures}"
-        " {params.args} > {log} 2>&1"
+        " --jobs {threads} {params.args} > {log} 2>&1"

@@ -127,6 +127,25 @@ properties:
         type: boolean
       args:
         $ref: "#/$defs/extra_args"
+      mcmc_points:
+        description: pencil points fitted with `mcmc_args` instead of `args`.
+        type: array
+        default: []
+        items:
+          type: object
+          additionalProperties: false
+          required: [g, albedo]
+          properties:
+            g:
+              type: number
+              exclusiveMinimum: -1
+              exclusiveMaximum: 1
+            albedo:
+              type: number
+              minimum: 0
+              maximum: 1
+      mcmc_args:
+        $ref: "#/$defs/extra_args"
   validate:
     type: object
     additionalProperties: false

@@ -1,0 +1,288 @@
+"""``scatterlib summarize``: tables and figures across a whole sweep.
+
+Reads the fit files of every pencil point (``scatterlib fit``) and the validation tables of
+every point-scene group (``scatterlib validate``) and writes, into one directory:
+
+- ``lobe_models.csv`` / ``.h5``: per (g, albedo), lobe-axis variant and region (all fitted bins,
+  and bins near the source, r = sqrt(rho^2 + z^2) < 1 mfp): the number of bins where both models
+  were fitted, the fraction where the double exponential (DE) has the lower reduced chi^2 than
+  the spherical Gaussian (SG), and each model's median reduced chi^2;
+- ``lobe_model_wins.png/pdf``: that fraction as maps over (g, albedo): where each model wins;
+- ``lobe_model_chi2.png/pdf``: the median reduced chi^2 of both models against albedo, per g;
+- ``validation.csv``: all validation tables in one, and ``validation_errors.png/pdf``: each
+  approximation's RMS relative error against the exact solution, near and far, against albedo.
+
+The command only gathers numbers the other commands computed; it fits nothing.
+"""
+
+from __future__ import annotations
+
+import csv
+import os
+import shutil
+import sys
+import tempfile
+
+import numpy as np
+
+from scatterlib.errors import ScatterlibError
+
+MODELS = ("sg", "de")
+VARIANTS = ("fixed", "free")
+NEAR_RADIUS = 1.0  # mfp: "near the source" as in the lobe-model study
+LOBE_COLUMNS = ("g", "albedo", "variant", "region", "n_bins", "frac_de_better",
+                "median_chi2_red_sg", "median_chi2_red_de", "file")
+
+
+def register(sub) -> None:
+    p = sub.add_parser(
+        "summarize", help="sweep-wide tables and figures from fit files and validation tables",
+        description="Gather the fits of every pencil point and the validation tables into "
+                    "sweep-wide tables (CSV, HDF5) and figures (PNG, PDF): where each lobe model "
+                    "wins as a function of g and albedo, and each approximation's error.")
+    p.add_argument("--fits", nargs="*", default=[], metavar="FITS.h5",
+                   help="fit files written by scatterlib fit")
+    p.add_argument("--validation", nargs="*", default=[], metavar="DIR_OR_CSV",
+                   help="validation_table.csv files or directories holding one "
+                        "(directories without one are skipped)")
+    p.add_argument("--out-dir", required=True, help="output directory (written atomically)")
+    p.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
+    p.set_defaults(func=run)
+
+
+def _say(args, msg):
+    if not args.quiet:
+        print(f"summarize: {msg}", file=sys.stderr, flush=True)
+
+
+def lobe_rows(path: str) -> list[dict]:
+    """One row per (variant, region) of one fit file."""
+    import xarray as xr
+
+    try:
+        ds = xr.open_dataset(path, engine="h5netcdf")
+    except (OSError, ValueError) as exc:
+        raise ScatterlibError(f"cannot read fit file {path}: {exc}") from None
+    with ds:
+        try:
+            g, albedo = float(ds.attrs["source_g"]), float(ds.attrs["source_albedo"])
+        except KeyError as exc:
+            raise ScatterlibError(f"{path}: not a scatterlib fit file (no attribute {exc})") from None
+        rho, z = np.meshgrid(ds["rho"].values, ds["z"].values, indexing="ij")
+        near = np.hypot(rho, z) < NEAR_RADIUS
+        rows = []
+        for variant in VARIANTS:
+            names = [f"{m}_{variant}_chi2_red" for m in MODELS]
+            if not all(n in ds for n in names):
+                continue
+            sg, de = (ds[n].transpose("rho", "z").values for n in names)
+            both = np.isfinite(sg) & np.isfinite(de)
+            for region, mask in (("all", both), ("near", both & near)):
+                n = int(mask.sum())
+                rows.append({
+                    "g": g, "albedo": albedo, "variant": variant, "region": region, "n_bins": n,
+                    "frac_de_better": float(np.mean(de[mask] < sg[mask])) if n else np.nan,
+                    "median_chi2_red_sg": float(np.median(sg[mask])) if n else np.nan,
+                    "median_chi2_red_de": float(np.median(de[mask])) if n else np.nan,
+                    "file": path,
+                })
+    if not rows:
+        raise ScatterlibError(f"{path}: no reduced chi^2 of both models (sg and de) in any variant")
+    return rows
+
+
+def read_validation(items: list[str]) -> tuple[list[str], list[dict]]:
+    """Rows of every validation_table.csv given (files, or directories holding one)."""
+    header, rows = None, []
+    for item in items:
+        path = os.path.join(item, "validation_table.csv") if os.path.isdir(item) else item
+        if not os.path.isfile(path):
+            if os.path.isdir(item):
+                continue  # e.g. a pencil validation directory: figures only
+            raise ScatterlibError(f"no validation table at {path}")
+        with open(path, newline="") as fh:
+            reader = csv.DictReader(line for line in fh if not line.startswith("#"))
+            if header is None:
+                header = list(reader.fieldnames or [])
+            elif list(reader.fieldnames or []) != header:
+                raise ScatterlibError(f"{path}: columns differ from the other validation tables")
+            rows += list(reader)
+    return header or [], rows
+
+
+def _write_csv(path, columns, rows, comment=None):
+    with open(path, "w", newline="") as fh:
+        if comment:
+            fh.write(f"# {comment}\n")
+        w = csv.DictWriter(fh, fieldnames=list(columns), extrasaction="ignore")
+        w.writeheader()
+        for row in rows:
+            w.writerow({k: (f"{v:.6g}" if isinstance(v, float) else v) for k, v in row.items()})
+
+
+def _lobe_dataset(rows):
+    """The lobe table as an xarray Dataset over (variant, region, g, albedo)."""
+    import xarray as xr
+
+    gs = sorted({r["g"] for r in rows})
+    als = sorted({r["albedo"] for r in rows})
+    variants = [v for v in VARIANTS if any(r["variant"] == v for r in rows)]
+    regions = ["all", "near"]
+    shape = (len(variants), len(regions), len(gs), len(als))
+    data = {k: np.full(shape, np.nan) for k in LOBE_COLUMNS[4:8]}
+    for r in rows:
+        idx = (variants.index(r["variant"]), regions.index(r["region"]), gs.index(r["g"]),
+               als.index(r["albedo"]))
+        for k in data:
+            data[k][idx] = r[k]
+    dims = ("variant", "region", "g", "albedo")
+    long = {"n_bins": "bins where both models were fitted",
+            "frac_de_better": "fraction of bins where DE has the lower reduced chi^2",
+            "median_chi2_red_sg": "median reduced chi^2 of the spherical Gaussian",
+            "median_chi2_red_de": "median reduced chi^2 of the double exponential"}
+    ds = xr.Dataset(
+        {k: (dims, v, {"long_name": long[k], "units": "1"}) for k, v in data.items()},
+        coords={"variant": variants, "region": regions, "g": gs, "albedo": als},
+        attrs={"title": "scatterlib sweep summary: lobe models",
+               "near_radius_mfp": NEAR_RADIUS,
+               "region_near": f"bins with sqrt(rho^2 + z^2) < {NEAR_RADIUS} mfp"},
+    )
+    return ds
+
+
+def _save(fig, out, name):
+    for ext in ("png", "pdf"):
+        fig.savefig(os.path.join(out, f"{name}.{ext}"), dpi=130, bbox_inches="tight")
+
+
+def fig_wins(ds, out):
+    import matplotlib.pyplot as plt
+
+    nv, nr = ds.sizes["variant"], ds.sizes["region"]
+    fig, axes = plt.subplots(nv, nr, figsize=(4.2 * nr, 3.4 * nv), squeeze=False,
+                             constrained_layout=True)
+    for i, v in enumerate(ds["variant"].values):
+        for j, reg in enumerate(ds["region"].values):
+            ax = axes[i, j]
+            f = ds["frac_de_better"].sel(variant=v, region=reg).values
+            n = ds["n_bins"].sel(variant=v, region=reg).values
+            im = ax.imshow(f, origin="lower", cmap="RdBu_r", vmin=0, vmax=1, aspect="auto")
+            for a in range(f.shape[0]):
+                for b in range(f.shape[1]):
+                    txt = "–" if not np.isfinite(f[a, b]) else f"{f[a, b]:.2f}\n({int(n[a, b])})"
+                    ax.text(b, a, txt, ha="center", va="center", fontsize=7)
+            ax.set_xticks(range(ds.sizes["albedo"]), [f"{x:g}" for x in ds["albedo"].values])
+            ax.set_yticks(range(ds.sizes["g"]), [f"{x:g}" for x in ds["g"].values])
+            ax.set_xlabel("albedo")
+            ax.set_ylabel("g")
+            where = "all fitted bins" if reg == "all" else rf"near the source ($r$ < {NEAR_RADIUS:g} mfp)"
+            ax.set_title(f"lobe axis {v}; {where}", fontsize=9)
+    fig.colorbar(im, ax=axes, shrink=0.8,
+                 label=r"fraction of bins where DE has lower $\chi^2_\nu$ than SG")
+    fig.suptitle("Where each lobe model wins (red: double exponential, blue: spherical Gaussian);"
+                 " numbers: fraction (bins)", fontsize=10)
+    _save(fig, out, "lobe_model_wins")
+    plt.close(fig)
+
+
+def fig_chi2(ds, out):
+    import matplotlib.pyplot as plt
+
+    variants = list(ds["variant"].values)
+    fig, axes = plt.subplots(1, len(variants), figsize=(5 * len(variants), 3.8), squeeze=False,
+                             constrained_layout=True)
+    colors = plt.cm.viridis(np.linspace(0, 0.85, ds.sizes["g"]))
+    for ax, v in zip(axes[0], variants):
+        for c, g in zip(colors, ds["g"].values):
+            sel = ds.sel(variant=v, region="all", g=g)
+            ax.plot(ds["albedo"], sel["median_chi2_red_sg"], "o--", color=c, label=f"SG, g = {g:g}")
+            ax.plot(ds["albedo"], sel["median_chi2_red_de"], "s-", color=c, label=f"DE, g = {g:g}")
+        ax.set_yscale("log")
+        ax.axhline(1, color="grey", lw=0.8)
+        ax.set_xlabel("albedo")
+        ax.set_ylabel(r"median reduced $\chi^2$ over fitted bins")
+        ax.set_title(f"lobe axis {v}")
+        ax.grid(alpha=0.3, which="both")
+        ax.legend(fontsize=7, ncol=2)
+    fig.suptitle("Goodness of fit of both lobe models across the sweep (1 = as good as the noise)")
+    _save(fig, out, "lobe_model_chi2")
+    plt.close(fig)
+
+
+def fig_validation(rows, out):
+    import matplotlib.pyplot as plt
+
+    models = sorted({r["model"] for r in rows if r.get("model") and r["model"] != "simulation"})
+    keys = [k for k in ("rms_rel_err_near", "rms_rel_err_far") if k in rows[0]]
+    if not models or not keys:
+        return False
+    gs = sorted({float(r["g"]) for r in rows})
+    styles = ["o-", "s--", "^-.", "v:", "d-"]
+    fig, axes = plt.subplots(1, len(keys), figsize=(5.2 * len(keys), 3.8), squeeze=False,
+                             constrained_layout=True)
+    colors = plt.cm.viridis(np.linspace(0, 0.85, len(gs)))
+    for ax, key in zip(axes[0], keys):
+        for mi, m in enumerate(models):
+            for c, g in zip(colors, gs):
+                pts = sorted((float(r["albedo"]), float(r[key])) for r in rows
+                             if r["model"] == m and float(r["g"]) == g and r[key] not in ("", "nan"))
+                if pts:
+                    x, y = zip(*pts)
+                    ax.plot(x, y, styles[mi % len(styles)], color=c, ms=4,
+                            label=f"{m}, g = {g:g}")
+        ax.set_yscale("log")
+        ax.set_xlabel("albedo")
+        region = "near the source (r < 1 mfp)" if key.endswith("near") else "far (r > 2 mfp)"
+        ax.set_ylabel("RMS relative error against exact")
+        ax.set_title(region)
+        ax.grid(alpha=0.3, which="both")
+        ax.legend(fontsize=6, ncol=2)
+    fig.suptitle("Point source: error of each approximation against the exact transport solution")
+    _save(fig, out, "validation_errors")
+    plt.close(fig)
+    return True
+
+
+def run(args) -> int:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    if not args.fits and not args.validation:
+        raise ScatterlibError("nothing to summarise: give --fits and/or --validation")
+    lobe = [row for path in args.fits for row in lobe_rows(path)]
+    header, val = read_validation(args.validation)
+
+    final = os.path.abspath(args.out_dir)
+    parent = os.path.dirname(final)
+    try:
+        os.makedirs(parent, exist_ok=True)
+        tmp = tempfile.mkdtemp(prefix=f".{os.path.basename(final)}.tmp", dir=parent)
+    except OSError as exc:
+        raise ScatterlibError(f"cannot write {args.out_dir}: {exc.strerror}") from None
+    try:
+        if lobe:
+            lobe.sort(key=lambda r: (r["g"], r["albedo"], r["variant"], r["region"]))
+            _write_csv(os.path.join(tmp, "lobe_models.csv"), LOBE_COLUMNS, lobe,
+                       comment="Per pencil point: bins where both lobe models were fitted, "
+                               "fraction where DE has the lower reduced chi^2 than SG, median "
+                               f"reduced chi^2 of each; region near: sqrt(rho^2+z^2) < {NEAR_RADIUS:g} mfp.")
+            ds = _lobe_dataset(lobe)
+            ds.to_netcdf(os.path.join(tmp, "lobe_models.h5"), engine="h5netcdf")
+            fig_wins(ds, tmp)
+            fig_chi2(ds, tmp)
+            _say(args, f"lobe models: {len(args.fits)} fit files")
+        if val:
+            _write_csv(os.path.join(tmp, "validation.csv"), header, val,
+                       comment="All validation tables of the sweep (scatterlib validate), one row "
+                               "per (g, albedo, model).")
+            fig_validation(val, tmp)
+            _say(args, f"validation: {len(val)} rows")
+        os.chmod(tmp, 0o755)
+        if os.path.isdir(final):
+            shutil.rmtree(final)
+        os.replace(tmp, final)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    _say(args, f"wrote {args.out_dir}")
+    return 0
