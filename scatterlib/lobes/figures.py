@@ -118,9 +118,9 @@ def fig_lobes(ctx, bins, outdir, paths, variant="fixed"):
     rho, z = ctx.sim.rho, ctx.sim.z
     fig, axes = plt.subplots(1, 2, figsize=(11, 7), sharey=True)
     size = 0.3
-    drawn = [b for b in bins if np.any(ctx.sim.radiance[b] > 0)]
     for ax, power, title in ((axes[0], 1.0, "(a) true shape, each lobe scaled"),
                              (axes[1], 0.25, r"(b) $L^{1/4}$, each lobe scaled")):
+        labelled = set()
         for (i, j) in bins:
             L = ctx.sim.radiance[i, j]
             if not np.any(L > 0):
@@ -138,7 +138,8 @@ def fig_lobes(ctx, bins, outdir, paths, variant="fixed"):
                 xs = np.concatenate([rho[i] + r * np.sin(th), [rho[i] + r[0] * np.sin(th[0])]])
                 ys = np.concatenate([z[j] + r * np.cos(th), [z[j] + r[0] * np.cos(th[0])]])
                 ax.plot(xs, ys, color=c, lw=1.2 if lab == "simulation" else 1.0,
-                        ls="-" if lab == "simulation" else "--", label=lab if drawn and (i, j) == drawn[0] else None)
+                        ls="-" if lab == "simulation" else "--", label=None if lab in labelled else lab)
+                labelled.add(lab)
             ax.plot(rho[i], z[j], "k.", ms=3)
         ax.annotate("", xy=(0, 0.4), xytext=(0, -0.6),
                     arrowprops=dict(arrowstyle="-|>", color="darkorange", lw=2))
@@ -183,6 +184,8 @@ def fig_profiles(ctx, bins, outdir, paths):
                     else:
                         ax.plot(xd[order], mv[order], ls=ls, color=c, label=f"{lab} ({variant} axis)")
             ax.set_yscale("log")
+            if np.any(pos):  # the SG tails fall by 1e100: show the data's range
+                ax.set_ylim(np.min(v[pos]) / 30, np.max(v[pos]) * 3)
             ax.set_ylabel(r"L (mfp$^{-2}$ sr$^{-1}$)")
             ax.set_xlabel(r"$\theta_s$ (rad; $\phi=\pi$ side negative)" if col == 0 else r"$1-\cos(\theta_s-\theta_0)$")
             ax.grid(alpha=0.3)
@@ -302,12 +305,15 @@ def fig_flatten(ctx, b, outdir, paths):
 
     i, j = b
     L = ctx.sim.radiance[i, j]
-    key = "sg_free" if ctx.has("sg_free") else "sg_fixed"
+    key = "sg_fixed" if ctx.has("sg_fixed") else "sg_free"
     if not ctx.has(key):
         return
     spec, x, tp = ctx.params(key, i, j)
     if not np.all(np.isfinite(x)):
         return
+    # cut through the data's own peak direction (the DE seed axis), not a fitted axis
+    th, v = ctx.plane(L)
+    tp = float(th[np.argmax(v)])
     p = np.array([np.sin(tp), 0.0, np.cos(tp)])
     e1 = np.array([np.cos(tp), 0.0, -np.sin(tp)])  # in the meridional plane, perpendicular to p
     e2 = np.array([0.0, 1.0, 0.0])  # perpendicular to the meridional plane
@@ -324,6 +330,7 @@ def fig_flatten(ctx, b, outdir, paths):
             if m is not None:
                 mv = _sample_grid(ctx, m, om)
                 ax.plot(mv * np.sin(a), mv * np.cos(a), color=c, ls="--", label=f"{lab} ({k.split('_')[1]} axis)")
+        ax.set_xlim(np.array([-1, 1]) * max(np.max(np.abs(v * np.sin(a))), 1e-300) * 1.1)
         ax.set_aspect("equal")
         ax.set_title(name, fontsize=10)
         ax.set_xlabel(r"L sin$\alpha$ (mfp$^{-2}$sr$^{-1}$), $\alpha$ = angle from $p$")
@@ -335,7 +342,7 @@ def fig_flatten(ctx, b, outdir, paths):
         m = ctx.model_grid(k, i, j)
         if m is not None:
             axes[2].plot(np.degrees(a), _sample_grid(ctx, m, np.cos(a)[:, None] * p + np.sin(a)[:, None] * e1),
-                         color=c, ls="--", label=f"{lab} (either plane: symmetric about p)")
+                         color=c, ls="--", label=f"{lab}, meridional")
     axes[0].legend(fontsize=7)
     axes[2].set_xlim(-60, 60)
     axes[2].set_xlabel(r"angle from the lobe axis $p$ (deg)")
@@ -344,7 +351,7 @@ def fig_flatten(ctx, b, outdir, paths):
     axes[2].grid(alpha=0.3)
     axes[2].set_title("wider in the meridional plane = flattened lobe", fontsize=10)
     fig.suptitle(rf"Lobe at $\rho$ = {ctx.sim.rho[i]:.3f}, z = {ctx.sim.z[j]:.3f} mfp (seed Fig. 4.6), "
-                 rf"axis $\theta_p$ = {tp:.2f} rad")
+                 rf"cut through the peak direction $\theta$ = {tp:.2f} rad")
     fig.tight_layout()
     _save(fig, outdir, "flattening", paths)
 
