@@ -86,6 +86,7 @@ def opencl_defines() -> str:
     kernel read ``par``, ``ipar`` and the tally rows with the same indices, defined once here.
     """
     prefixes = ("P_", "I_", "T_", "SC_", "SCENE_")
+    counts = ("NPAR", "NIPAR", "NTAL", "NSC")
     names = sorted(n for n, v in globals().items()
-                   if type(v) is int and (n.startswith(prefixes) or n in ("NPAR", "NIPAR", "NTAL", "NSC")))
+                   if type(v) is int and (n.startswith(prefixes) or n in counts))
     return "".join(f"#define {n} {globals()[n]}\n" for n in names)

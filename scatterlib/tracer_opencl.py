@@ -11,11 +11,13 @@ otherwise the first device of the first platform that has one.
 Precision and determinism: the kernel adds tally contributions as int64 fixed point,
 ``round(v * FIXED_SCALE)``, with ``atom_add``; integer addition is associative, so a launch's
 sums are the same whatever the work-group size, global size or scheduling. Per-photon scalars
-are written to a per-photon record and summed here in photon order. A batch is traced as
-launches of at most ``launch_photons`` photons (a function of the photon numbers only); each
-launch's integer sums are converted to float64 and added in launch order. The kernel also
-returns, per photon, an upper bound of what it added to any one tally row; a launch whose
-bound could overflow int64 is traced again as two halves, so overflow cannot happen silently.
+are written to a per-photon record and summed in photon order (kernel ``reduce_photons``, as
+numba does). A batch is traced as launches of at most ``launch_photons`` photons (a function
+of the photon numbers only); kernel ``fold`` adds each launch's integer sums to the batch's
+float64 sums, in launch order. Each photon also reports an upper bound of what it added to any
+one bin; a launch whose total bound could overflow int64 raises a flag and its batch is traced
+again on a host-checked path in launches halved until each fits, so overflow cannot pass
+silently. Details and numbers: docs/opencl.md.
 """
 
 from __future__ import annotations

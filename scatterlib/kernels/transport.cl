@@ -17,8 +17,9 @@
  * Tallies are int64 fixed point, added with atom_add (cl_khr_int64_base_atomics): integer
  * addition is associative, so the sums do not depend on the work-group size or on the order
  * in which work-items run. The kernel `fold` adds each launch's integer sums to the batch's
- * float64 sums, element by element in launch order (also deterministic). Per-photon scalars go to a per-photon record that the host sums in
- * photon order. Work-items loop over photons (persistent threads): work-item k of a launch of
+ * float64 sums, element by element in launch order (also deterministic). Per-photon scalars
+ * go to a per-photon record that the kernel `reduce_photons` sums in photon order. Work-items
+ * loop over photons (persistent threads): work-item k of a launch of
  * G work-items traces photons first + k, first + k + G, ...
  */
 #pragma OPENCL EXTENSION cl_khr_fp64 : enable
@@ -327,7 +328,8 @@ inline double score_track(double x, double y, double z, double ux, double uy, do
 
 __kernel void transport(ulong key, long first_photon, long n_photons,
                         __global const double *par, __global const long *ipar,
-                        __global long *tal, __global double *phot, __global double *seg_scratch, int seg_len,
+                        __global long *tal, __global double *phot,
+                        __global double *seg_scratch, int seg_len,
                         __global double *path)
 {
     Params P;
