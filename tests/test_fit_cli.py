@@ -65,9 +65,10 @@ def test_bad_input_is_one_line_error(tmp_path, capsys):
     assert main(["fit", str(tmp_path / "missing.h5"), "-o", str(out)]) == 2
     (tmp_path / "junk.h5").write_text("not hdf5")
     assert main(["fit", str(tmp_path / "junk.h5"), "-o", str(out)]) == 2
-    with h5py.File(tmp_path / "point.h5", "w") as f:
-        f.attrs["scene"] = "point"
-        f["fluence"] = np.ones(3)
+    from scatterlib.io import write_result
+    from tests.conftest import simulate
+
+    write_result(tmp_path / "point.h5", simulate(scene="point", g=0.0, albedo=0.5, photons=500, seed=1))
     assert main(["fit", str(tmp_path / "point.h5"), "-o", str(out)]) == 2
     assert main(["fit", str(tmp_path / "point.h5"), "-o", str(out), "--models", "xx"]) == 2
     err = capsys.readouterr().err.strip().splitlines()

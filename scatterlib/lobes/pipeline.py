@@ -48,65 +48,33 @@ class SimData:
     path: str = ""
 
 
-def _edges(f, name, centres):
-    key = f"{name}_edges"
-    if key in f:
-        e = np.asarray(f[key][...], float)
-    else:  # uniform bins assumed
-        c = np.asarray(centres, float)
-        h = np.diff(c).mean() if c.size > 1 else 1.0
-        e = np.concatenate([c - h / 2, [c[-1] + h / 2]])
-    if e.size != len(centres) + 1 or np.any(np.diff(e) <= 0):
-        raise ScatterlibError(f"{key} does not bound the {name} bins")
-    return e
-
-
 def read_simulation(path: str) -> SimData:
-    """Read a pencil simulation; bad input raises a one-line ScatterlibError."""
-    import h5py
+    """Read a pencil simulation (via :func:`scatterlib.io.read_result`); bad input raises a
+    one-line ScatterlibError."""
+    from scatterlib.io import read_result
 
-    if not os.path.exists(path):
-        raise ScatterlibError(f"input file not found: {path}")
-    try:
-        f = h5py.File(path, "r")
-    except OSError as exc:
-        raise ScatterlibError(f"cannot read {path} as HDF5: {exc}") from None
-    with f:
-        missing = [k for k in ("radiance", "radiance_err", "rho", "z", "theta", "phi") if k not in f]
-        if missing:
-            scene = f.attrs.get("scene", "?")
-            raise ScatterlibError(
-                f"{path} has no {', '.join(missing)} (scene {scene!r}); fit needs a pencil simulation with radiance"
-            )
-        L = np.asarray(f["radiance"][...], float)
-        err = np.asarray(f["radiance_err"][...], float)
-        rho, z = np.asarray(f["rho"][...], float), np.asarray(f["z"][...], float)
-        theta, phi = np.asarray(f["theta"][...], float), np.asarray(f["phi"][...], float)
-        shape = (rho.size, z.size, theta.size, phi.size)
-        if L.shape != shape or err.shape != shape:
-            raise ScatterlibError(f"radiance has shape {L.shape}, expected (rho, z, theta, phi) = {shape}")
-        te, pe = _edges(f, "theta", theta), _edges(f, "phi", phi)
-        if te[0] < -1e-9 or te[-1] > np.pi + 1e-9 or pe[0] < -1e-9 or pe[-1] > 2 * np.pi + 1e-9:
-            raise ScatterlibError("theta edges must lie in [0, pi] and phi edges in [0, 2 pi]")
-        attrs = {}
-        for k, v in f.attrs.items():
-            attrs[k] = v.decode() if isinstance(v, bytes) else (v.item() if hasattr(v, "item") and np.ndim(v) == 0 else v)
-        irr = None
-        if "irradiance_rho" in f and "irradiance_z" in f:
-            er = np.asarray(f["irradiance_rho"][...], float)
-            ez = np.asarray(f["irradiance_z"][...], float)
-            include_unc = bool(attrs.get("include_uncollided", False))
-            try:
-                include_unc = include_unc or bool(json.loads(attrs.get("config", "{}")).get("include_uncollided", False))
-            except (TypeError, ValueError):
-                pass
-            if "fluence_uncollided" in f and not include_unc:
-                ez = ez - np.asarray(f["fluence_uncollided"][...], float)  # the beam runs along +z
-            if er.shape == shape[:2] and ez.shape == shape[:2]:
-                irr = np.stack([er, ez], axis=-1)
-        sim = SimData(
-            L, err, rho, z, _edges(f, "rho", rho), _edges(f, "z", z), te, pe, irr, attrs, os.path.abspath(path)
+    res = read_result(path)
+    attrs = res.attrs
+    if "radiance" not in res.tallies:
+        raise ScatterlibError(
+            f"{path} has no radiance (scene {attrs.get('scene', '?')!r}); "
+            "fit needs a pencil simulation with radiance"
         )
+    t = res.tallies["radiance"]
+    L, err = np.asarray(t.values, float), np.asarray(t.errors, float)
+    ax = res.axes
+    irr = None
+    if "irradiance_rho" in res.tallies and "irradiance_z" in res.tallies:
+        er = res.tallies["irradiance_rho"].values
+        ez = res.tallies["irradiance_z"].values
+        include_unc = bool(json.loads(attrs.get("config", "{}")).get("include_uncollided", False))
+        if "fluence_uncollided" in res.tallies and not include_unc:
+            ez = ez - res.tallies["fluence_uncollided"].values  # the beam runs along +z
+        irr = np.stack([er, ez], axis=-1)
+    sim = SimData(
+        L, err, ax["rho"].centres, ax["z"].centres, ax["rho"].edges, ax["z"].edges,
+        ax["theta"].edges, ax["phi"].edges, irr, attrs, os.path.abspath(path)
+    )
     bad = ~np.isfinite(L) | ~np.isfinite(err)
     if np.any(bad):
         raise ScatterlibError(f"radiance or radiance_err has {int(bad.sum())} non-finite values")

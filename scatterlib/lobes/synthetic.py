@@ -59,8 +59,6 @@ def write_fake_simulation(path, n_rho=4, n_z=5, n_theta=18, n_phi=18, seed=0, pe
     sharpness falling with distance from the source; bins in ``empty_bins``
     have no counts at all. Returns the dict of true parameters per bin.
     """
-    import h5py
-
     rng = np.random.default_rng(seed)
     rho_e = np.linspace(0, 1.5, n_rho + 1)
     z_e = np.linspace(-1, 3, n_z + 1)
@@ -85,27 +83,19 @@ def write_fake_simulation(path, n_rho=4, n_z=5, n_theta=18, n_phi=18, seed=0, pe
             oc = grid.omega_centre
             er[i, j] = np.sum(Lt * oc[..., 0] * grid.solid_angle)
             ez[i, j] = np.sum(Lt * oc[..., 2] * grid.solid_angle)
-    with h5py.File(path, "w") as f:
-        def coord(name, edges):
-            c = f.create_dataset(name, data=0.5 * (edges[1:] + edges[:-1]))
-            c.make_scale(name)
-            e = f.create_dataset(f"{name}_edges", data=edges)
-            e.make_scale(f"{name}_edges")
-            return c
+    from scatterlib.grid import Axis
+    from scatterlib.io import write_result
+    from scatterlib.tally import Result, Tally
 
-        cs = [coord("rho", rho_e), coord("z", z_e), coord("theta", grid.theta_edges), coord("phi", grid.phi_edges)]
-        for name, arr in (("radiance", L), ("radiance_err", E)):
-            ds = f.create_dataset(name, data=arr)
-            ds.attrs["units"] = "mfp^-2 sr^-1"
-            for k, c in enumerate(cs):
-                ds.dims[k].attach_scale(c)
-        for name, arr in (("irradiance_rho", er), ("irradiance_z", ez), ("fluence_uncollided", np.zeros_like(er))):
-            ds = f.create_dataset(name, data=arr)
-            for k, c in enumerate(cs[:2]):
-                ds.dims[k].attach_scale(c)
-        f.attrs["scene"] = "pencil"
-        f.attrs["g"] = 0.9
-        f.attrs["albedo"] = 0.5
-        f.attrs["batches"] = batches
-        f.attrs["config"] = '{"include_uncollided": false}'
+    axes = {name: Axis(name, edges, units, name) for name, edges, units in (
+        ("rho", rho_e, "mfp"), ("z", z_e, "mfp"),
+        ("theta", grid.theta_edges, "rad"), ("phi", grid.phi_edges, "rad"))}
+    zero = np.zeros_like(er)
+    tallies = {"radiance": Tally(L, E, ("rho", "z", "theta", "phi"), "mfp^-2 sr^-1",
+                                 "synthetic lobes with batch-like noise")}
+    for name, arr in (("irradiance_rho", er), ("irradiance_z", ez), ("fluence_uncollided", zero)):
+        tallies[name] = Tally(arr, zero, ("rho", "z"), "mfp^-2", f"synthetic {name}")
+    attrs = {"scene": "pencil", "g": 0.9, "albedo": 0.5, "batches": batches,
+             "config": '{"include_uncollided": false}'}
+    write_result(path, Result(tallies=tallies, axes=axes, attrs=attrs))
     return truth

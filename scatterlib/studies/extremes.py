@@ -45,31 +45,19 @@ def source_bins(result) -> dict[str, float]:
 
 
 def fit_summary(fit_path: str) -> dict[str, object]:
-    """Counts of fitted, flagged and non-finite bins per model in a fit file."""
+    """Non-finite values (must be 0) and fitted/flagged bin counts per model of a fit file."""
     import h5py
 
-    out: dict[str, object] = {}
+    out: dict[str, object] = {"fit_nonfinite_values": 0}
     with h5py.File(fit_path, "r") as f:
-        nonfinite = 0
         for name, ds in f.items():
             if ds.dtype.kind == "f":
-                nonfinite += int(np.count_nonzero(~np.isfinite(ds[()])
-                                                  & ~_allowed_nan(name, ds)))
-        out["fit_nonfinite_values"] = nonfinite
-        for name, ds in f.items():
-            if name.endswith("_flag"):
+                out["fit_nonfinite_values"] += int(np.count_nonzero(~np.isfinite(ds[()])))
+            if name.endswith("_status"):
                 v = ds[()]
-                out[f"{name}_ok"] = int(np.count_nonzero(v == 0))
-                out[f"{name}_flagged"] = int(np.count_nonzero(v != 0))
+                out[f"{name[:-7]}_clean"] = int(np.count_nonzero(v == 0))
+                out[f"{name[:-7]}_flagged"] = int(np.count_nonzero(v != 0))
     return out
-
-
-def _allowed_nan(name, ds) -> np.ndarray:
-    """Fit files mark 'not computed' with NaN only where their attributes say so."""
-    fill = ds.attrs.get("missing_value", ds.attrs.get("_FillValue", None))
-    if fill is not None and isinstance(fill, float) and np.isnan(fill):
-        return np.ones(ds.shape, dtype=bool)
-    return np.zeros(ds.shape, dtype=bool)
 
 
 def study_row(path: str, result, fit_path: str | None = None) -> dict[str, object]:
