@@ -56,3 +56,30 @@ def test_extremes_row_flags_albedo_one():
     assert row["escaped"] == pytest.approx(1.0)
     assert row["cutoff_fluence_bias_1mfp"] < 0
     assert np.isfinite(row["fluence_axis_z1"]) and row["fluence_axis_z1"] > 0
+
+
+def test_lobe_errors_shrink_with_photons(tmp_path):
+    """LSQ errors of the lobe parameters in two bins fall roughly as N^-1/2: 16x the photons
+    must shrink every error by a factor within [2, 8] (4 expected; loose because each error is
+    itself a noisy estimate and the fit's weights come from the data)."""
+    grid = {"rho_max": 1.0, "n_rho": 2, "z_min": 0.0, "z_max": 2.0, "n_z": 2,
+            "n_theta": 18, "n_phi": 12}
+    fits = []
+    for n in (20_000, 320_000):
+        sim = write_result(tmp_path / f"s{n}.h5", simulate(scene="pencil", g=0.9, albedo=0.5,
+                                                           photons=n, seed=66, grid=grid))
+        fit = tmp_path / f"f{n}.h5"
+        assert main(["fit", str(sim), "-o", str(fit), "--mcmc", "none", "--variants", "fixed",
+                     "--jobs", "1", "-q"]) == 0
+        fits.append(str(fit))
+    out = tmp_path / "le"
+    assert main(["study", "lobe-errors", *fits, "--bin", "0,1", "--bin", "1,1",
+                 "--out-dir", str(out)]) == 0
+    rows = list(csv.DictReader(open(out / "lobe_errors.csv")))
+    by = {}
+    for r in rows:
+        by.setdefault((r["model"], r["param"], r["i_rho"]), {})[int(r["photons"])] = float(r["lsq_err"])
+    ratios = [v[20_000] / v[320_000] for v in by.values()]
+    assert len(ratios) == 10
+    assert all(2 < q < 8 for q in ratios), ratios
+    assert (out / "lobe_errors.png").exists()

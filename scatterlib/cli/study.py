@@ -27,6 +27,16 @@ def register(sub) -> None:
                    help="fit files; matched to a simulation by the fit's source_file attribute")
     e.add_argument("--out-dir", required=True, help="folder for figure and tables")
     e.set_defaults(func=run_extremes)
+    lo = s.add_parser("lobe-errors", help="lobe-parameter uncertainty against photons",
+                      description="Least-squares (and emcee) uncertainty of the lobe "
+                                  "parameters in chosen bins against photon count, from fit "
+                                  "files of one (g, albedo) at several photon counts.")
+    lo.add_argument("inputs", nargs="+", help="fit files (scatterlib fit)")
+    lo.add_argument("--bin", action="append", default=[], metavar="I,J",
+                    help="bin (rho index, z index); repeatable (default 0,15 and 10,30)")
+    lo.add_argument("--variant", default="fixed", choices=["fixed", "free"])
+    lo.add_argument("--out-dir", required=True, help="folder for figure and table")
+    lo.set_defaults(func=run_lobe_errors)
 
 
 def _out_dir(path: str) -> Path:
@@ -90,3 +100,27 @@ def run_extremes(args) -> int:
     print(f"study extremes: {len(rows)} runs, {len(bad)} with non-finite values, "
           f"largest moment |z| = {worst:.2f}")
     return 1 if bad else 0
+
+
+def run_lobe_errors(args) -> int:
+    from scatterlib.studies import convergence as cv
+    from scatterlib.studies import lobe_errors as le
+
+    out = _out_dir(args.out_dir)
+    bins = []
+    for text in args.bin or ["0,15", "10,30"]:
+        try:
+            i, j = (int(v) for v in text.split(","))
+        except ValueError:
+            raise ScatterlibError(f"--bin expects I,J (two integers), got {text!r}") from None
+        bins.append((i, j))
+    try:
+        rows = le.collect(args.inputs, bins, args.variant)
+    except (OSError, KeyError, IndexError) as exc:
+        raise ScatterlibError(f"cannot read the fit files: {exc}") from None
+    if not rows:
+        raise ScatterlibError("no lobe parameters found in the fit files")
+    cv.write_csv(out / "lobe_errors.csv", rows)
+    le.plot(rows, str(out / "lobe_errors"))
+    print(f"study lobe-errors: {len(args.inputs)} files, bins {bins} -> {out}", file=sys.stderr)
+    return 0

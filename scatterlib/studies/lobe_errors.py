@@ -1,0 +1,89 @@
+"""Statistical uncertainty of fitted lobe parameters against photon count (issue 7).
+
+From fit files of the same (g, albedo) traced with different photon counts: the
+least-squares standard error (``<model>_<variant>_<param>_err``) and, where MCMC ran, the
+half-width of the 68 % interval ((p84 - p16) / 2) of each parameter in chosen bins, against
+photons. A 1/sqrt(N) estimator halves its error for 4x the photons: the figure draws that
+slope through the largest run.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+PARAMS = {"sg": ("log_mu", "log_lambda"), "de": ("log_m", "kappa", "gamma")}
+
+
+def collect(fit_paths: list[str], bins: list[tuple[int, int]], variant: str = "fixed"):
+    """Rows of (photons, model, param, bin, value, lsq_err, mcmc_halfwidth, status)."""
+    import xarray as xr
+
+    rows = []
+    for path in fit_paths:
+        with xr.open_dataset(path, engine="h5netcdf") as ds:
+            n = int(ds.attrs["source_photons"])
+            for model, params in PARAMS.items():
+                key = f"{model}_{variant}"
+                if f"{key}_status" not in ds:
+                    continue
+                for (i, j) in bins:
+                    status = int(ds[f"{key}_status"].values[i, j])
+                    for p in params:
+                        v = float(ds[f"{key}_{p}"].values[i, j])
+                        e = float(ds[f"{key}_{p}_err"].values[i, j])
+                        hw = float("nan")
+                        if f"{key}_{p}_mcmc_p84" in ds:
+                            hi = float(ds[f"{key}_{p}_mcmc_p84"].values[i, j])
+                            lo = float(ds[f"{key}_{p}_mcmc_p16"].values[i, j])
+                            hw = 0.5 * (hi - lo)
+                        rows.append({"photons": n, "model": model, "param": p,
+                                     "rho": float(ds["rho"].values[i]),
+                                     "z": float(ds["z"].values[j]), "i_rho": i, "i_z": j,
+                                     "value": v, "lsq_err": e, "mcmc_halfwidth": hw,
+                                     "status": status})
+    return rows
+
+
+def plot(rows: list[dict], path_stem: str) -> list[str]:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    bins = sorted({(r["i_rho"], r["i_z"]) for r in rows})
+    models = [m for m in PARAMS if any(r["model"] == m for r in rows)]
+    fig, axes = plt.subplots(len(models), len(bins), figsize=(5.2 * len(bins), 3.8 * len(models)),
+                             squeeze=False)
+    for mi, model in enumerate(models):
+        for bi, b in enumerate(bins):
+            ax = axes[mi][bi]
+            rs = [r for r in rows if r["model"] == model and (r["i_rho"], r["i_z"]) == b]
+            for k, p in enumerate(PARAMS[model]):
+                pts = sorted((r for r in rs if r["param"] == p), key=lambda r: r["photons"])
+                n = np.array([r["photons"] for r in pts], float)
+                e = np.array([r["lsq_err"] for r in pts])
+                ok = np.isfinite(e) & (e > 0)
+                if not ok.any():
+                    continue
+                c = f"C{k}"
+                ax.loglog(n[ok], e[ok], "o-", color=c, label=f"{p} (least squares)")
+                hw = np.array([r["mcmc_halfwidth"] for r in pts])
+                okm = np.isfinite(hw) & (hw > 0)
+                if okm.any():
+                    ax.loglog(n[okm], hw[okm], "s", mfc="none", color=c, label=f"{p} (emcee 68%/2)")
+                last = np.flatnonzero(ok)[-1]
+                ax.loglog(n, e[last] * np.sqrt(n[last] / n), ":", color=c, lw=1)
+            if rs:
+                ax.set_title(f"{model.upper()} ({'spherical Gaussian' if model == 'sg' else 'double exponential'}), "
+                             f"bin rho = {rs[0]['rho']:.2f}, z = {rs[0]['z']:.2f} mfp", fontsize=9)
+            ax.set_xlabel("photons")
+            ax.set_ylabel("1-sigma uncertainty (parameter units)")
+            ax.grid(True, which="both", alpha=0.3)
+            ax.legend(fontsize=7, title=r"dotted: $\propto N^{-1/2}$", title_fontsize=7)
+    fig.tight_layout()
+    out = []
+    for ext in ("png", "pdf"):
+        fig.savefig(f"{path_stem}.{ext}", dpi=130)
+        out.append(f"{path_stem}.{ext}")
+    plt.close(fig)
+    return out
