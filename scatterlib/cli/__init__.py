@@ -23,6 +23,8 @@ COMMANDS = [
     "merge",
     "fit",
     "validate",
+    "summarize",
+    "study",
 ]
 
 
