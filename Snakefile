@@ -29,6 +29,8 @@ include: "workflow/rules/fit.smk"
 include: "workflow/rules/validate.smk"
 # Sweep-wide summary tables and figures.
 include: "workflow/rules/summarize.smk"
+# Error against run time, lobe-parameter uncertainty, extreme-case suite.
+include: "workflow/rules/studies.smk"
 
 
 wildcard_constraints:
@@ -36,9 +38,14 @@ wildcard_constraints:
     g=r"-?[0-9.]+(e-?[0-9]+)?",
     albedo=r"[0-9.]+(e-?[0-9]+)?",
     chunk=r"[0-9]+",
+    backend="numba|opencl",
+    estimator="collision|track-length",
+    weighting="implicit|analog",
+    photons=r"[0-9]+",
 
 
 rule all:
     input:
         final_targets(),
+        study_targets(),
     default_target: True

@@ -78,6 +78,52 @@ summarize:
   enabled: true
   args: []
 
+# Error against run time (issue 7): every backend x fluence estimator x weighting x photon
+# count, for the point scene (against the exact fluence of transport theory) and the pencil
+# scene (against the exact absorption moments). Figures and the figure-of-merit table go to
+# results/convergence/study/.
+convergence:
+  enabled: true
+  # The two reference problems (g, albedo); the point scene needs g with a converged exact
+  # solution (|g| <= 0.95).
+  point: {g: 0.0, albedo: 0.9}
+  pencil: {g: 0.9, albedo: 0.9}
+  # Photon counts of each method (the x axis of the figure is the trace time they take).
+  photons: [30_000, 100_000, 300_000]
+  backends: [numba, opencl]
+  estimators: [collision, track-length]
+  weightings: [implicit, analog]
+  # Lobe-parameter uncertainty against photons: one pencil point, several photon counts, fits
+  # (least squares everywhere, emcee in the listed bins "rho_index,z_index").
+  lobes:
+    g: 0.9
+    albedo: 0.5
+    photons: [100_000, 400_000, 1_600_000]
+    bins: ["0,15", "10,30"]
+
+# Extreme-case suite (issue 7): both scenes at each (g, albedo), each backend; lobe fits of the
+# pencil runs of the first backend. Results in results/extremes/study/.
+extremes:
+  enabled: true
+  g: [-0.999, -0.99, 0.99, 0.999]
+  albedo: [0.0, 0.001, 0.999, 0.9999, 1.0]
+  # Photons per albedo, in the order of `albedo` (implicit capture costs about
+  # ln(0.01)/ln(albedo) collisions per photon: 46,000 at 0.9999).
+  photons: [200_000, 2_000_000, 3_000, 600, 2_000]
+  backends: [numba, opencl]
+  # At albedo 1 nothing is absorbed: photons end at this cut-off sphere (mfp); its bias is
+  # estimated by diffusion theory and reported. Other albedos use a cut-off of 1e7 mfp, so
+  # nothing escapes and the exact moments apply.
+  cutoff_radius_albedo1: 30.0
+  # Fit the lobes of the pencil runs (no MCMC): every bin must end fitted or flagged.
+  fit: true
+  # Every simulation and fit is killed after this many seconds (a hang fails the run).
+  timeout_s: 600
+  # Coarse grids: the suite checks stability, not resolution.
+  grid:
+    pencil: {n_rho: 6, n_z: 8, n_theta: 12, n_phi: 8}
+    point: {n_r: 20}
+
 # Threads, memory (MB) and wall-time limit (minutes) of each rule's jobs. Locally, threads
 # share the cores given to snakemake; on SLURM they become --cpus-per-task, --mem and --time.
 resources:
@@ -87,3 +133,5 @@ resources:
   fit: {threads: 2, mem_mb: 4000, runtime: 60}
   validate: {threads: 1, mem_mb: 2000, runtime: 20}
   summarize: {threads: 1, mem_mb: 2000, runtime: 10}
+  # Timed runs of the convergence study take both cores, so no other job disturbs them.
+  convergence: {threads: 2, mem_mb: 2000, runtime: 30}

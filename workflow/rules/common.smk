@@ -158,3 +158,65 @@ def final_targets():
     ):
         targets.append(f"{OUT}/summary")
     return targets
+
+
+# ---- issue 7 studies (workflow/rules/studies.smk) ----
+
+from types import SimpleNamespace
+
+CV = config["convergence"]
+EX = config["extremes"]
+
+
+def convergence_runs():
+    """Every (scene, backend, estimator, weighting, photons) simulation of the study."""
+    return [
+        f"{OUT}/convergence/{scene}/{b}_{e}_{w}_n{n}.h5"
+        for scene in ("point", "pencil")
+        for b in CV["backends"]
+        for e in CV["estimators"]
+        for w in CV["weightings"]
+        for n in CV["photons"]
+    ]
+
+
+def lobe_error_fits():
+    lo = CV["lobes"]
+    return [f"{OUT}/convergence/lobes/fits_n{n}.h5" for n in lo["photons"]]
+
+
+def extreme_sims():
+    return [
+        f"{OUT}/extremes/{scene}/g{fmt(g)}_a{fmt(a)}_{b}.h5"
+        for scene in ("pencil", "point")
+        for g in EX["g"]
+        for a in EX["albedo"]
+        for b in EX["backends"]
+    ]
+
+
+def extreme_fits():
+    return [
+        f"{OUT}/extremes/pencil/g{fmt(g)}_a{fmt(a)}_{EX['backends'][0]}.fits.h5"
+        for g in EX["g"]
+        for a in EX["albedo"]
+    ] if EX["fit"] else []
+
+
+def extreme_options(wildcards):
+    """Photons per albedo, a far cut-off where photons die anyway, a near one at albedo 1."""
+    albedos = [fmt(a) for a in EX["albedo"]]
+    photons = EX["photons"][albedos.index(wildcards.albedo)]
+    cutoff = EX["cutoff_radius_albedo1"] if float(wildcards.albedo) == 1.0 else 1e7
+    sets = [f"--set grid.{k}={v}" for k, v in EX["grid"][wildcards.scene].items()]
+    return f"--photons {photons} --cutoff-radius {fmt(cutoff)} " + " ".join(sets)
+
+
+def study_targets():
+    targets = []
+    if CV["enabled"]:
+        targets += [f"{OUT}/convergence/study/figure_of_merit.csv",
+                    f"{OUT}/convergence/lobe_errors/lobe_errors.csv"]
+    if EX["enabled"]:
+        targets.append(f"{OUT}/extremes/study/extremes.csv")
+    return targets

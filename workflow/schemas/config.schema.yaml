@@ -6,9 +6,23 @@ description: >
   stops the run before any job.
 type: object
 additionalProperties: false
-required: [outdir, backend, seed, pencil, point, simulate, fit, validate, summarize, resources]
+required: [outdir, backend, seed, pencil, point, simulate, fit, validate, summarize, convergence,
+  extremes, resources]
 
 $defs:
+  problem:
+    description: one (g, albedo) reference problem.
+    type: object
+    additionalProperties: false
+    required: [g, albedo]
+    properties:
+      g: {type: number, exclusiveMinimum: -1, exclusiveMaximum: 1}
+      albedo: {type: number, minimum: 0, maximum: 1}
+  photon_list:
+    description: photon counts, each a positive integer.
+    type: array
+    minItems: 1
+    items: {type: integer, minimum: 1}
   g_list:
     description: Henyey-Greenstein anisotropy values, each strictly between -1 and 1.
     type: array
@@ -166,11 +180,76 @@ properties:
         type: boolean
       args:
         $ref: "#/$defs/extra_args"
+  convergence:
+    description: error-against-time study and lobe-parameter uncertainty against photons.
+    type: object
+    additionalProperties: false
+    required: [enabled, point, pencil, photons, backends, estimators, weightings, lobes]
+    properties:
+      enabled: {type: boolean}
+      point: {$ref: "#/$defs/problem"}
+      pencil: {$ref: "#/$defs/problem"}
+      photons: {$ref: "#/$defs/photon_list"}
+      backends:
+        type: array
+        minItems: 1
+        uniqueItems: true
+        items: {enum: [numba, opencl]}
+      estimators:
+        type: array
+        minItems: 1
+        uniqueItems: true
+        items: {enum: [collision, track-length]}
+      weightings:
+        type: array
+        minItems: 1
+        uniqueItems: true
+        items: {enum: [implicit, analog]}
+      lobes:
+        type: object
+        additionalProperties: false
+        required: [g, albedo, photons, bins]
+        properties:
+          g: {type: number, exclusiveMinimum: -1, exclusiveMaximum: 1}
+          albedo: {type: number, minimum: 0, maximum: 1}
+          photons: {$ref: "#/$defs/photon_list"}
+          bins:
+            description: bins as "rho_index,z_index".
+            type: array
+            minItems: 1
+            items: {type: string, pattern: "^[0-9]+,[0-9]+$"}
+  extremes:
+    description: extreme-case suite (g near +-1, albedo 0 ... 1).
+    type: object
+    additionalProperties: false
+    required: [enabled, g, albedo, photons, backends, cutoff_radius_albedo1, fit, timeout_s, grid]
+    properties:
+      enabled: {type: boolean}
+      g: {$ref: "#/$defs/g_list"}
+      albedo: {$ref: "#/$defs/albedo_list"}
+      photons:
+        description: photons per albedo, in the order of `albedo`.
+        $ref: "#/$defs/photon_list"
+      backends:
+        type: array
+        minItems: 1
+        uniqueItems: true
+        items: {enum: [numba, opencl]}
+      cutoff_radius_albedo1: {type: number, exclusiveMinimum: 0}
+      fit: {type: boolean}
+      timeout_s: {type: integer, minimum: 1}
+      grid:
+        type: object
+        additionalProperties: false
+        required: [pencil, point]
+        properties:
+          pencil: {type: object, additionalProperties: {type: number}}
+          point: {type: object, additionalProperties: {type: number}}
   resources:
     description: threads, memory and wall time per rule (used locally and by SLURM).
     type: object
     additionalProperties: false
-    required: [simulate, merge, inspect, fit, validate, summarize]
+    required: [simulate, merge, inspect, fit, validate, summarize, convergence]
     properties:
       simulate:
         $ref: "#/$defs/resource"
@@ -183,4 +262,6 @@ properties:
       validate:
         $ref: "#/$defs/resource"
       summarize:
+        $ref: "#/$defs/resource"
+      convergence:
         $ref: "#/$defs/resource"
