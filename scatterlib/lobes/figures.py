@@ -13,6 +13,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from scatterlib.plotting import pyplot, save_figure
+
 from . import forward as F
 from .data import AngularGrid
 
@@ -49,13 +51,7 @@ def figure_bins(rho, z) -> FigureBins:
 
 
 def _save(fig, outdir, name, paths):
-    for ext in ("png", "pdf"):
-        p = os.path.join(outdir, f"{name}.{ext}")
-        fig.savefig(p, dpi=130, bbox_inches="tight")
-        paths.append(p)
-    import matplotlib.pyplot as plt
-
-    plt.close(fig)
+    paths.extend(save_figure(fig, os.path.join(outdir, name)))
 
 
 class _Ctx:
@@ -396,9 +392,7 @@ def fig_corner(ctx, b, outdir, paths, n_sub, seed=0):
 
 def make_figures(sim_path, fit_path, outdir, n_sub=3, seed=0):
     """Write every figure to ``outdir``; returns the list of paths."""
-    import matplotlib
-
-    matplotlib.use("Agg")
+    pyplot()  # headless backend before any figure
     os.makedirs(outdir, exist_ok=True)
     ctx = _Ctx(sim_path, fit_path, n_sub)
     fb = figure_bins(ctx.sim.rho, ctx.sim.z)

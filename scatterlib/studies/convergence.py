@@ -24,6 +24,8 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
+from scatterlib.plotting import pyplot, save_figure
+
 from scatterlib.moments import exact_moments
 
 MOMENTS = ("mean_z", "mean_z2", "mean_rho2", "mean_r2")
@@ -124,11 +126,8 @@ def points_as_rows(points: list[Point]) -> list[dict]:
 
 def plot(points: list[Point], path_stem: str) -> list[str]:
     """Log-log error against trace time per scene, with the expected t^(-1/2) slope."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    import matplotlib.ticker
+    plt = pyplot()
+    from matplotlib.ticker import NullFormatter
 
     scenes = sorted({p.scene for p in points})
     fig, axes = plt.subplots(1, len(scenes), figsize=(6.2 * len(scenes), 4.8), squeeze=False)
@@ -154,16 +153,11 @@ def plot(points: list[Point], path_stem: str) -> list[str]:
                 else "absorption moments vs exact")
         ax.set_title(f"{scene} scene, g = {p0.g:g}, albedo = {p0.albedo:g}\nRMS relative error "
                      f"over {what}", fontsize=10)
-        ax.xaxis.set_minor_formatter(matplotlib.ticker.NullFormatter())
-        ax.yaxis.set_minor_formatter(matplotlib.ticker.NullFormatter())
+        ax.xaxis.set_minor_formatter(NullFormatter())
+        ax.yaxis.set_minor_formatter(NullFormatter())
         ax.set_xlabel("trace time [s]")
         ax.set_ylabel("RMS relative error")
         ax.grid(True, which="both", alpha=0.3)
         ax.legend(fontsize=7, title="lines: error bars; dots: |sim - exact|", title_fontsize=7)
     fig.tight_layout()
-    out = []
-    for ext in ("png", "pdf"):
-        fig.savefig(f"{path_stem}.{ext}", dpi=130)
-        out.append(f"{path_stem}.{ext}")
-    plt.close(fig)
-    return out
+    return save_figure(fig, path_stem)

@@ -12,6 +12,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from scatterlib.plotting import pyplot, save_figure
+
 from scatterlib.moments import exact_moments
 
 MOMENTS = ("mean_z", "mean_z2", "mean_rho2", "mean_r2")
@@ -83,10 +85,7 @@ def study_row(path: str, result, fit_path: str | None = None) -> dict[str, objec
 
 def plot(rows: list[dict], path_stem: str) -> list[str]:
     """Heat maps of max |moment z| over (g, albedo), one per scene and backend."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     groups = sorted({(r["scene"], r["backend"]) for r in rows})
     fig, axes = plt.subplots(1, len(groups), figsize=(4.6 * len(groups), 4.2), squeeze=False)
@@ -115,9 +114,4 @@ def plot(rows: list[dict], path_stem: str) -> list[str]:
                      "(albedo 1: escaped weight, cut-off bias at 1 mfp)", fontsize=9)
         fig.colorbar(im, ax=ax, label="max |(moment - exact) / error|")
     fig.tight_layout()
-    out = []
-    for ext in ("png", "pdf"):
-        fig.savefig(f"{path_stem}.{ext}", dpi=130)
-        out.append(f"{path_stem}.{ext}")
-    plt.close(fig)
-    return out
+    return save_figure(fig, path_stem)

@@ -11,6 +11,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from scatterlib.plotting import pyplot, save_figure
+
 PARAMS = {"sg": ("log_mu", "log_lambda"), "de": ("log_m", "kappa", "gamma")}
 
 
@@ -45,10 +47,7 @@ def collect(fit_paths: list[str], bins: list[tuple[int, int]], variant: str = "f
 
 
 def plot(rows: list[dict], path_stem: str) -> list[str]:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     bins = sorted({(r["i_rho"], r["i_z"]) for r in rows})
     models = [m for m in PARAMS if any(r["model"] == m for r in rows)]
@@ -81,9 +80,4 @@ def plot(rows: list[dict], path_stem: str) -> list[str]:
             ax.grid(True, which="both", alpha=0.3)
             ax.legend(fontsize=7, title=r"dotted: $\propto N^{-1/2}$", title_fontsize=7)
     fig.tight_layout()
-    out = []
-    for ext in ("png", "pdf"):
-        fig.savefig(f"{path_stem}.{ext}", dpi=130)
-        out.append(f"{path_stem}.{ext}")
-    plt.close(fig)
-    return out
+    return save_figure(fig, path_stem)

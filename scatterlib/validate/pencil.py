@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from scatterlib.plotting import pyplot, save_figure
+
 from scatterlib.theory import (
     fluence_pencil_diffusion_bins,
     irradiance_pencil_diffusion_bins,
@@ -11,22 +13,8 @@ from scatterlib.theory import (
 )
 
 
-def _pyplot():
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
-
-
 def _save(fig, out_base):
-    paths = []
-    for ext in ("png", "pdf"):
-        p = f"{out_base}.{ext}"
-        fig.savefig(p, dpi=130)
-        paths.append(p)
-    return paths
+    return save_figure(fig, out_base, close=False)
 
 
 def _src_label(a, g, ze):
@@ -53,7 +41,7 @@ def scattered_irradiance(result):
 
 def plot_pencil_irradiance(result, out_base) -> list[str]:
     """Arrows of E on the (rho, z) plane: simulation (left) and -D grad phi of diffusion (right)."""
-    plt = _pyplot()
+    plt = pyplot()
     from matplotlib.colors import LogNorm
 
     a, g = float(result.attrs["albedo"]), float(result.attrs["g"])
@@ -93,7 +81,7 @@ def plot_pencil_irradiance(result, out_base) -> list[str]:
 
 def plot_pencil_fluence_ratio(result, out_base) -> list[str]:
     """Map of phi_sim / phi_diffusion (both bin averages, uncollided beam included in both)."""
-    plt = _pyplot()
+    plt = pyplot()
     from matplotlib.colors import LogNorm
 
     a, g = float(result.attrs["albedo"]), float(result.attrs["g"])

@@ -5,6 +5,8 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
+
+from scatterlib.plotting import pyplot, save_figure
 from scipy import stats
 
 from scatterlib.theory import (
@@ -102,11 +104,9 @@ _STYLES = {"exact": "-", "diffusion": "--", "grosjean_moment": "-.", "grosjean_d
 
 def plot_point_group(comps: list[PointComparison], out_base) -> list[str]:
     """Seed Fig. 4.2: 4 pi r^2 phi against r for each albedo at one g, with a deviation panel per albedo."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
     from matplotlib.lines import Line2D
+
+    plt = pyplot()
 
     comps = sorted(comps, key=lambda c: c.albedo)
     g = comps[0].g
@@ -168,10 +168,4 @@ def plot_point_group(comps: list[PointComparison], out_base) -> list[str]:
             ax.set_ylabel("(curve − exact) / exact\n(shell averages)")
         ax.set_title(f"albedo {c.albedo:g}", fontsize=10)
         ax.grid(alpha=0.3, which="both")
-    paths = []
-    for ext in ("png", "pdf"):
-        p = f"{out_base}.{ext}"
-        fig.savefig(p, dpi=130)
-        paths.append(p)
-    plt.close(fig)
-    return paths
+    return save_figure(fig, out_base)
