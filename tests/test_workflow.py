@@ -83,8 +83,9 @@ def test_full_dag_resolves(configs):
     """`snakemake -n` resolves every job of the sweep (forced, so existing results don't matter)."""
     status, out = snakemake("-n", "--forceall", "--configfile", *configs)
     assert status == 0, out
-    counts = job_counts(out)
-    assert counts == {**expected_counts(load(*configs)), "total": sum(counts.values()) - counts["total"]}
+    expected = expected_counts(load(*configs))
+    expected["total"] = sum(expected.values())
+    assert job_counts(out) == expected
 
 
 def test_default_sweep_covers_the_issue():
