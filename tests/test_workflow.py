@@ -83,9 +83,11 @@ def test_full_dag_resolves(configs):
     """`snakemake -n` resolves every job of the sweep (forced, so existing results don't matter)."""
     status, out = snakemake("-n", "--forceall", "--configfile", *configs)
     assert status == 0, out
+    counts = job_counts(out)
     expected = expected_counts(load(*configs))
-    expected["total"] = sum(expected.values())
-    assert job_counts(out) == expected
+    # The sweep's rules; the issue-7 studies (workflow/rules/studies.smk) add their own jobs.
+    assert {rule: counts.get(rule) for rule in expected} == expected
+    assert counts["total"] == sum(n for rule, n in counts.items() if rule != "total")
 
 
 def test_default_sweep_covers_the_issue():
@@ -217,6 +219,9 @@ def test_rerun_only_what_changed(tmp_path, fake_cli):
         f"outdir: {outdir}\n"
         "pencil: {g: [0.0, 0.9], albedo: [0.5, 0.9], photons: 100, chunks: 2}\n"
         "point: {g: [0.0, 0.9], albedo: [0.5], photons: 100, chunks: 3}\n"
+        # The issue-7 studies have tests of their own (tests/test_studies.py).
+        "convergence: {enabled: false}\n"
+        "extremes: {enabled: false}\n"
     )
     small.write_text(base)
     status, out = snakemake("--cores", "2", "--configfile", DEFAULT, small, env=env)
