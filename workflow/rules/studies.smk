@@ -14,6 +14,8 @@ rule convergence_simulate:
         g=lambda wc: fmt(CV[wc.scene]["g"]),
         albedo=lambda wc: fmt(CV[wc.scene]["albedo"]),
         seed=config["seed"],
+        # the pencil's radiance is not what this study measures: two direction bins suffice
+        grid=lambda wc: "--set grid.n_theta=2 --set grid.n_phi=2" if wc.scene == "pencil" else "",
     threads: res("convergence", "threads")
     resources:
         mem_mb=res("convergence", "mem_mb"),
@@ -24,7 +26,7 @@ rule convergence_simulate:
         "scatterlib simulate --scene {wildcards.scene} --g={params.g} --albedo={params.albedo}"
         " --photons {wildcards.photons} --seed {params.seed} --backend {wildcards.backend}"
         " --estimator {wildcards.estimator} --weighting {wildcards.weighting}"
-        " --threads {threads} --set grid.n_theta=2 --set grid.n_phi=2 -o {output} > {log} 2>&1"
+        " --threads {threads} {params.grid} -o {output} > {log} 2>&1"
 
 
 rule convergence_study:
