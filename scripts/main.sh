@@ -1,9 +1,11 @@
 #!/usr/bin/env bash
-# Set up (scripts/setup.sh) and run the main job: a default pencil simulation and its summary.
+# Set up (scripts/setup.sh) and run the main job: the Snakemake workflow's default sweep
+# (config/config.yaml) on all cores, then its self-contained HTML report.
+# Interrupt it at any time and run it again: finished jobs are kept.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/setup.sh
-mkdir -p results
-.venv/bin/scatterlib simulate --scene pencil --g 0.9 --albedo 0.99 --photons 1e6 --seed 1 \
-    -o results/pencil_g0.9_a0.99.h5
-.venv/bin/scatterlib inspect results/pencil_g0.9_a0.99.h5
+. .venv/bin/activate          # the workflow's rules call `scatterlib` from PATH
+snakemake "$@"                # default sweep, profiles/default (all cores)
+snakemake --report results/report.html
+echo "main: report in results/report.html"

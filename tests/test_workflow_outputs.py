@@ -107,9 +107,16 @@ def test_hdf5_files_open_and_are_finite(outdir, config):
             for name, var in ds.data_vars.items():
                 if np.issubdtype(var.dtype, np.floating) and "fits.h5" != path.name:
                     assert np.all(np.isfinite(var.values)), f"{path}: {name} not finite"
-                elif np.issubdtype(var.dtype, np.floating):
-                    # Fits mark unfitted bins with NaN (flagged); never inf, never all NaN.
-                    assert not np.any(np.isinf(var.values)), f"{path}: {name} has inf"
+        if path.name == "fits.h5":
+            # Fits mark unfitted bins with a declared _FillValue (xarray shows NaN there);
+            # the file itself holds no NaN or inf.
+            import h5py
+
+            with h5py.File(path, "r") as f:
+                for name, dset in f.items():
+                    if dset.dtype.kind == "f":
+                        assert np.all(np.isfinite(dset[()])), f"{path}: {name} not finite"
+        with xr.open_dataset(path, engine="h5netcdf") as ds:
             if path.name == "sim.h5":
                 assert ds.attrs["photons"] == config[path.parts[-3]]["photons"], path
                 assert float(ds.attrs["g"]) == pytest.approx(float(path.parent.name[1:].split("_a")[0]))
@@ -129,3 +136,26 @@ def test_report_embeds_every_figure(outdir, config):
         key = f'"{fig.relative_to(ROOT) if fig.is_relative_to(ROOT) else fig}": {{"name": "{fig.name}"'
         assert key in html, f"{fig} not in the report"
     assert html.count("base64,") >= len(figures)
+
+
+def test_study_outputs(outdir, config):
+    """Issue-7 studies: figure-of-merit table, lobe-error table, extreme-case table, figures."""
+    import csv
+
+    if config["convergence"]["enabled"]:
+        rows = list(csv.DictReader(open(outdir / "convergence" / "study" / "figure_of_merit.csv")))
+        methods = {(r["scene"], r["backend"], r["estimator"], r["weighting"]) for r in rows}
+        cv = config["convergence"]
+        assert len(methods) == 2 * len(cv["backends"]) * len(cv["estimators"]) * len(cv["weightings"])
+        assert all(float(r["fom_median"]) > 0 for r in rows)
+        assert (outdir / "convergence" / "study" / "convergence.png").stat().st_size > 10_000
+        assert (outdir / "convergence" / "lobe_errors" / "lobe_errors.png").is_file()
+    if config["extremes"]["enabled"]:
+        rows = list(csv.DictReader(open(outdir / "extremes" / "study" / "extremes.csv")))
+        ex = config["extremes"]
+        assert len(rows) == 2 * len(ex["g"]) * len(ex["albedo"]) * len(ex["backends"])
+        assert all(r["all_finite"] == "True" for r in rows)
+        assert all(r.get("fit_nonfinite_values", "0") in ("", "0") for r in rows)
+        checked = [float(r["max_abs_moment_z"]) for r in rows if r["moments_checked"] == "True"]
+        assert checked and max(checked) < 4.5  # 4 sigma per moment, fixed seed
+        assert (outdir / "extremes" / "study" / "extremes.png").is_file()
