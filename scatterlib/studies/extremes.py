@@ -88,8 +88,12 @@ def plot(rows: list[dict], path_stem: str) -> list[str]:
     plt = pyplot()
 
     groups = sorted({(r["scene"], r["backend"]) for r in rows})
-    fig, axes = plt.subplots(1, len(groups), figsize=(4.6 * len(groups), 4.2), squeeze=False)
-    for ax, (scene, backend) in zip(axes[0], groups):
+    ncol = min(2, len(groups))
+    nrow = -(-len(groups) // ncol)
+    fig, axes = plt.subplots(nrow, ncol, figsize=(6.4 * ncol, 4.6 * nrow), squeeze=False)
+    for ax in axes.ravel()[len(groups):]:
+        ax.set_visible(False)
+    for ax, (scene, backend) in zip(axes.ravel(), groups):
         rs = [r for r in rows if r["scene"] == scene and r["backend"] == backend]
         gs = sorted({r["g"] for r in rs})
         als = sorted({r["albedo"] for r in rs})
@@ -105,7 +109,7 @@ def plot(rows: list[dict], path_stem: str) -> list[str]:
                 text = f"esc {r['escaped']:.2f}\nbias {r['cutoff_fluence_bias_1mfp']:.1e}"
             if not r["all_finite"]:
                 text = "NaN!"
-            ax.text(j, i, text, ha="center", va="center", fontsize=7)
+            ax.text(j, i, text, ha="center", va="center", fontsize=8)
         ax.set_xticks(range(len(als)), [f"{a:g}" for a in als])
         ax.set_yticks(range(len(gs)), [f"{g:g}" for g in gs])
         ax.set_xlabel("albedo")
