@@ -183,6 +183,18 @@ def score_track(x, y, z, ux, uy, uz, d, w, first, par, ipar, tal, seg):
 
 
 @njit(cache=True)
+def source_direction(st, gm, pencil):
+    """(state, u) of a new photon: +z for the pencil beam, isotropic for the point source."""
+    if pencil:
+        return st, 0.0, 0.0, 1.0
+    st, xi = next_uniform(st, gm)
+    uz = 2.0 * xi - 1.0
+    st, cp, sp = random_azimuth(st, gm)
+    s = math.sqrt((1.0 - uz) * (1.0 + uz))
+    return st, s * cp, s * sp, uz
+
+
+@njit(cache=True)
 def trace_photon(key, photon, par, ipar, tal, rad, sc, seg, acc):
     """Follow one photon to absorption, roulette or escape; returns its number of collisions."""
     st, gm = photon_stream(key, photon)
@@ -193,15 +205,7 @@ def trace_photon(key, photon, par, ipar, tal, rad, sc, seg, acc):
     x = 0.0
     y = 0.0
     z = 0.0
-    if ipar[I_SCENE] == SCENE_PENCIL:
-        ux, uy, uz = 0.0, 0.0, 1.0
-    else:
-        st, xi = next_uniform(st, gm)
-        uz = 2.0 * xi - 1.0
-        st, cp, sp = random_azimuth(st, gm)
-        s = math.sqrt((1.0 - uz) * (1.0 + uz))
-        ux = s * cp
-        uy = s * sp
+    st, ux, uy, uz = source_direction(st, gm, ipar[I_SCENE] == SCENE_PENCIL)
     w = 1.0
     first = True
     a_abs = 0.0

@@ -92,21 +92,14 @@ def _replay_impl():
     )
     from scatterlib.phase import hg_cos_sin
     from scatterlib.rng import next_uniform, photon_stream
-    from scatterlib.tracer_numba import space_bin
+    from scatterlib.tracer_numba import source_direction, space_bin
 
     @njit
     def replay(key, photon, par, ipar, rec):
         """The numba tracer's loop with its building blocks, recording each collision."""
         st, gm = photon_stream(key, photon)
         x = y = z = 0.0
-        if ipar[I_SCENE] == SCENE_PENCIL:
-            ux, uy, uz = 0.0, 0.0, 1.0
-        else:
-            st, xi = next_uniform(st, gm)
-            uz = 2.0 * xi - 1.0
-            st, cp, sp = random_azimuth(st, gm)
-            s = math.sqrt((1.0 - uz) * (1.0 + uz))
-            ux, uy = s * cp, s * sp
+        st, ux, uy, uz = source_direction(st, gm, ipar[I_SCENE] == SCENE_PENCIL)
         w = 1.0
         for n in range(rec.shape[0]):
             st, xi = next_uniform(st, gm)

@@ -109,7 +109,6 @@ def fit(
     """Least-squares fit of one bin. ``theta_p`` is the fixed axis (fixed variant)."""
     if residuals not in RESIDUAL_SPACES:
         raise ValueError(f"residuals must be one of {RESIDUAL_SPACES}")
-    n_par = spec.n_params
     if spec.variant == "fixed" and theta_p is None:
         raise ValueError("the fixed variant needs theta_p")
     geom = F.Geometry(grid, theta_p if spec.variant == "fixed" else None, mask=data.used)

@@ -306,7 +306,6 @@ def assemble(results, shape, settings: FitSettings) -> dict:
     snr = np.zeros(shape)
     log_scale = _new(shape)
     fitted = np.zeros(shape, np.uint8)
-    by_key = {}
     for i, j, out in results:
         n_nonzero[i, j] = out["n_nonzero"]
         snr[i, j] = out["snr"]
