@@ -45,6 +45,20 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _terminate(signum, frame):  # noqa: ARG001 - signal handler signature
+    raise KeyboardInterrupt
+
+
+def unwind_on_sigterm() -> None:
+    """Let SIGTERM (snakemake or a cluster stopping a job) unwind like Ctrl-C, so the atomic
+    writers remove their temporary files. For single-process commands only: a process pool
+    would wait for its workers instead of stopping."""
+    import signal
+
+    if signal.getsignal(signal.SIGTERM) is signal.SIG_DFL:
+        signal.signal(signal.SIGTERM, _terminate)
+
+
 def main(argv: list[str] | None = None) -> int:
     try:
         args = build_parser().parse_args(argv)

@@ -16,6 +16,9 @@ def register(sub) -> None:
 
 
 def run(args) -> int:
+    from scatterlib.cli import unwind_on_sigterm
+
+    unwind_on_sigterm()
     from scatterlib.io import check_writable, read_result, write_result
     from scatterlib.merge import merge_results
 

@@ -44,6 +44,9 @@ def register(sub) -> None:
 
 
 def run(args) -> int:
+    from scatterlib.cli import unwind_on_sigterm
+
+    unwind_on_sigterm()
     from scatterlib.io import check_writable, write_result
     from scatterlib.simulate import run_simulation
 
