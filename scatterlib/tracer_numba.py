@@ -32,6 +32,7 @@ from scatterlib.phase import hg_cos_sin
 from scatterlib.rng import next_uniform, photon_stream
 
 TWO_PI = 2.0 * math.pi
+SLICE = 1 << 14  # photons per batch and numba call (bounds the latency of an interrupt)
 
 
 @njit(cache=True, inline='always')
@@ -275,18 +276,21 @@ def trace_photon(key, photon, par, ipar, tal, rad, sc, seg, acc):
 
 
 @njit(parallel=True, cache=True)
-def trace_batches(key, starts, counts, par, ipar, tal, rad, sc, events, seg_len):
-    """Trace several batches in parallel, batch p into buffers tal[p], rad[p], sc[p]."""
+def trace_batches(key, starts, counts, par, ipar, tal, rad, sc, events, seg_len, reset):
+    """Trace several batches in parallel, batch p into buffers tal[p], rad[p], sc[p]
+    (cleared first when ``reset``, else continued: a batch may be traced in slices)."""
     for p in prange(len(starts)):
-        tal[p, :, :] = 0.0
-        rad[p, :] = 0.0
-        sc[p, :, :] = 0.0
+        if reset:
+            tal[p, :, :] = 0.0
+            rad[p, :] = 0.0
+            sc[p, :, :] = 0.0
+            events[p] = 0
         seg = np.empty(seg_len)
         acc = np.empty(NSC)
         ev = 0
         for i in range(starts[p], starts[p] + counts[p]):
             ev += trace_photon(key, i, par, ipar, tal[p], rad[p], sc[p], seg, acc)
-        events[p] = ev
+        events[p] += ev
 
 
 class NumbaBackend:
@@ -310,7 +314,7 @@ class NumbaBackend:
         # compile (or load from the cache) now, so trace_seconds times tracing alone
         empty = np.zeros(1, dtype=np.int64)
         trace_batches(np.uint64(0), empty, empty, par, ipar, self.tal[:1], self.rad[:1],
-                      self.sc[:1], self.events[:1], self.seg_len)
+                      self.sc[:1], self.events[:1], self.seg_len, True)
 
     def attrs(self) -> dict:
         return {"device": f"CPU, {self.width} numba threads"}
@@ -321,7 +325,11 @@ class NumbaBackend:
             s = starts[w0:w0 + self.width]
             c = counts[w0:w0 + self.width]
             k = len(s)
-            trace_batches(key, s, c, self.par, self.ipar, self.tal[:k], self.rad[:k],
-                          self.sc[:k], self.events[:k], self.seg_len)
+            # slices of at most SLICE photons per batch, photons in the same order, so that
+            # Ctrl-C/SIGTERM (handled between numba calls) answers within about a second
+            for off in range(0, int(c.max()), SLICE):
+                trace_batches(key, s + off, np.clip(c - off, 0, SLICE), self.par, self.ipar,
+                              self.tal[:k], self.rad[:k], self.sc[:k], self.events[:k],
+                              self.seg_len, off == 0)
             for p in range(k):
                 yield self.tal[p], self.rad[p], self.sc[p], int(self.events[p])

@@ -28,3 +28,18 @@ def test_seeds_and_chunks_differ():
         assert not np.array_equal(base.tallies["fluence"].values,
                                   other.tallies["fluence"].values)
         assert base.attrs["mean_r2"] != other.attrs["mean_r2"]
+
+
+def test_slicing_batches_does_not_change_result(monkeypatch):
+    """The numba backend traces a batch in slices (so an interrupt is answered quickly);
+    photons keep their order in the batch buffer, so the result is bitwise the same."""
+    import scatterlib.tracer_numba as tn
+
+    cfg = make_config(scene="pencil", **KW)
+    whole = run_simulation(cfg)
+    monkeypatch.setattr(tn, "SLICE", 97)
+    sliced = run_simulation(cfg)
+    for name, t in whole.tallies.items():
+        assert np.array_equal(t.values, sliced.tallies[name].values), name
+    assert whole.attrs["events"] == sliced.attrs["events"]
+    assert whole.attrs["mean_r2"] == sliced.attrs["mean_r2"]
