@@ -184,6 +184,16 @@ def score_track(x, y, z, ux, uy, uz, d, w, first, par, ipar, tal, seg):
 
 
 @njit(cache=True)
+def russian_roulette(st, gm, w, par):
+    """(state, weight): below the threshold a photon survives with probability p_surv and
+    weight w / p_surv, else its weight becomes 0 (unbiased). Weight 0 (albedo 0) stays 0."""
+    if w < par[P_RTHR] and w > 0.0:
+        st, xi = next_uniform(st, gm)
+        w = w / par[P_RSURV] if xi < par[P_RSURV] else 0.0
+    return st, w
+
+
+@njit(cache=True)
 def source_direction(st, gm, pencil):
     """(state, u) of a new photon: +z for the pencil beam, isotropic for the point source."""
     if pencil:
@@ -250,13 +260,9 @@ def trace_photon(key, photon, par, ipar, tal, rad, sc, seg, acc):
             if analog:
                 break
             w -= absorbed
-        if w < par[P_RTHR]:  # Russian roulette (unbiased); w == 0 when albedo == 0
-            if w <= 0.0:
-                break
-            st, xi = next_uniform(st, gm)
-            if xi >= par[P_RSURV]:
-                break
-            w /= par[P_RSURV]
+        st, w = russian_roulette(st, gm, w, par)
+        if w <= 0.0:
+            break
         st, xi = next_uniform(st, gm)
         cos_t, sin_t = hg_cos_sin(xi, g)
         st, cp, sp = random_azimuth(st, gm)

@@ -88,11 +88,11 @@ def _replay_impl():
 
     from scatterlib.frame import random_azimuth, rotate
     from scatterlib.kernel_params import (
-        I_ANALOG, I_SCENE, P_ALB, P_CUT2, P_G, P_RSURV, P_RTHR, SCENE_PENCIL,
+        I_ANALOG, I_SCENE, P_ALB, P_CUT2, P_G, SCENE_PENCIL,
     )
     from scatterlib.phase import hg_cos_sin
     from scatterlib.rng import next_uniform, photon_stream
-    from scatterlib.tracer_numba import source_direction, space_bin
+    from scatterlib.tracer_numba import russian_roulette, source_direction, space_bin
 
     @njit
     def replay(key, photon, par, ipar, rec):
@@ -119,13 +119,9 @@ def _replay_impl():
                     return
             else:
                 w -= (1.0 - par[P_ALB]) * w
-            if w < par[P_RTHR]:
-                if w <= 0.0:
-                    return
-                st, xi = next_uniform(st, gm)
-                if xi >= par[P_RSURV]:
-                    return
-                w /= par[P_RSURV]
+            st, w = russian_roulette(st, gm, w, par)
+            if w <= 0.0:
+                return
             st, xi = next_uniform(st, gm)
             ct, stt = hg_cos_sin(xi, par[P_G])
             st, cp, sp = random_azimuth(st, gm)
