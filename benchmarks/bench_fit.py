@@ -30,6 +30,7 @@ def main():
     a = ap.parse_args()
     from scatterlib.cli import main as cli
     from scatterlib.lobes import pipeline as P
+    from scatterlib.lobes.fitfile import fit_key
 
     sim_path = a.sim
     if sim_path is None:
@@ -43,11 +44,11 @@ def main():
         t0 = time.perf_counter()
         maps = P.fit_all(sim, st, progress=False)
         dt = time.perf_counter() - t0
-        n = int(maps.data["fitted"][1].sum())
+        n = int(maps.bins.fitted.sum())
         print(f"LSQ  sg+de {'+'.join(variants):10s}: {dt:6.1f} s for {n} fitted bins "
               f"({dt / max(n, 1) * 1e3 * a.jobs:.0f} ms per bin per core)  [target < 30 s]")
     nr, nz = sim.radiance.shape[:2]
-    fitted = np.argwhere(maps.data["fitted"][1] > 0)
+    fitted = np.argwhere(maps.bins.fitted > 0)
     pick = fitted[np.linspace(0, len(fitted) - 1, min(a.mcmc_bins, len(fitted))).astype(int)]
     for variants in (("fixed",), ("free",)):
         st = P.FitSettings(variants=variants, mcmc="list", mcmc_bins=tuple(map(tuple, pick)), jobs=a.jobs,
@@ -56,15 +57,15 @@ def main():
         t0 = time.perf_counter()
         m = P.fit_all(sub, st, progress=False)
         dt = time.perf_counter() - t0
-        conv = {k: int(np.sum(m.data[f"{k}_mcmc_converged"][1] == 1)) for k in (f"sg_{variants[0]}", f"de_{variants[0]}")}
-        steps = {k: float(np.mean(m.data[f"{k}_mcmc_steps"][1][m.mcmc_selected])) for k in conv}
+        fits = {fit_key(*mv): mm for mv, mm in m.fits.items()}
+        conv = {k: int(np.sum(mm.mcmc_converged == 1)) for k, mm in fits.items()}
+        steps = {k: float(np.mean(mm.mcmc_steps[m.mcmc_selected])) for k, mm in fits.items()}
         print(f"MCMC sg+de {variants[0]:10s}: {dt:6.1f} s for {len(pick)} bins (incl. LSQ of all bins); "
               f"converged {conv}; mean steps {steps}  [target < 180 s]")
     if a.profile:
         st = P.FitSettings(mcmc="list", mcmc_bins=((5, 20),), jobs=1)
         P._init_worker(sim.theta_edges, sim.phi_edges, st)
-        tasks = [(i, j, sim.radiance[i, j], sim.radiance_err[i, j],
-                  None if sim.irradiance is None else tuple(sim.irradiance[i, j]), (i, j) == (5, 20))
+        tasks = [(i, j, sim.radiance[i, j], sim.radiance_err[i, j], sim.irradiance_at(i, j), (i, j) == (5, 20))
                  for i in range(0, nr, 3) for j in range(0, nz, 4)]
         pr = cProfile.Profile()
         pr.enable()

@@ -78,8 +78,9 @@ def test_lsq_pulls(case):
     assert 0.8 < np.median(chi2r) < 1.25
 
 
-def test_seed_estimates_start_close():
-    """The seed's estimates land near the truth for lobes of their own model (no noise)."""
+def test_starting_estimates_start_close():
+    """The master's report's starting estimates land near the truth for lobes of their own
+    model (no noise)."""
     grid = D.AngularGrid.uniform(36, 36, 3)
     spec = F.ModelSpec("sg", "free")
     Lt = S.true_radiance(spec, [np.log(5.0), np.log(20.0), 0.6], grid)
@@ -145,14 +146,14 @@ def test_stiff_cases_finite_and_flagged(case):
     L, err = S.batch_noise(Lt, grid, rng, peak_counts=peak)
     st = P.FitSettings(jobs=1, mcmc_settings=mcmc.McmcSettings(max_steps=600))
     P._init_worker(grid.theta_edges, grid.phi_edges, st)
-    i, j, out = P.fit_bin((0, 0, L, err, None, True))
-    maps = P.assemble([(0, 0, out)], (1, 1), st)
-    if not out["enough"]:
+    out = P.fit_bin((0, 0, L, err, None, True))
+    bins, starts, fits = P.assemble([out], (1, 1), st)
+    if not out.enough:
         # too few bins with counts: flagged, parameters NaN (not fitted with garbage)
         assert name in ("few_counts", "sharp_1e4")
-        for key in ("sg_fixed", "de_free"):
-            assert maps[f"{key}_status"][1][0, 0] & FL.NO_SIGNAL
-            assert np.isnan(maps[f"{key}_kappa" if key.startswith("de") else f"{key}_log_mu"][1][0, 0])
+        for model, variant, param in (("sg", "fixed", "log_mu"), ("de", "free", "kappa")):
+            assert fits[model, variant].status[0, 0] & FL.NO_SIGNAL
+            assert np.isnan(fits[model, variant].param(param)[0, 0])
         if name == "sharp_1e4":  # forced fit anyway: finite, and flagged
             data = D.prepare(L, err, grid)
             for variant in ("fixed", "free"):
@@ -162,20 +163,31 @@ def test_stiff_cases_finite_and_flagged(case):
                 assert np.all(np.isfinite(r.x)) and np.all(np.isfinite(r.cov)) and np.isfinite(r.chi2)
                 assert r.status & (FL.UNRESOLVED | FL.AT_BOUND | FL.LSQ_FAILED | FL.DEGENERATE)
         return
-    for nm, (dims, arr, _) in maps.items():
-        if "mcmc" in nm and "converged" not in nm and "steps" not in nm:
-            continue  # MCMC values are checked below
-        assert np.all(np.isfinite(arr)), nm
-    for key, (r, mc) in out["fits"].items():
+    # every map of a fitted bin is finite (MCMC values are checked below)
+    for arr in (bins.n_nonzero, bins.snr, bins.log_peak, bins.fitted):
+        assert np.all(np.isfinite(arr))
+    for start in starts.values():
+        for n, arr in start.values.items():
+            assert np.all(np.isfinite(arr)), (start.model, n)
+    for m in fits.values():
+        for stat in ("value", "err"):
+            for p, arr in m.stats[stat].items():
+                assert np.all(np.isfinite(arr)), (m.model, m.variant, p, stat)
+        for q in ("chi2", "dof", "chi2_red", "chi2_zero", "width", "nfev", "status", "mcmc_steps",
+                  "mcmc_converged"):
+            assert np.all(np.isfinite(m.quantity(q))), (m.model, m.variant, q)
+        assert np.all(np.isfinite(m.cov))
+    for key, fit in out.fits.items():
+        r, mc = fit.lsq, fit.mcmc
         assert np.all(np.isfinite(r.x)) and np.all(np.isfinite(r.cov)) and np.isfinite(r.chi2)
         assert mc is not None
         vals = np.concatenate([mc.median, mc.p16, mc.p84, mc.tau])
         assert np.all(np.isfinite(vals)) or mc.status & FL.MCMC_FAILED, key
         assert -np.pi < r.theta_p <= np.pi
     if name == "isotropic":
-        assert out["fits"]["sg_fixed"][0].status & (FL.AT_BOUND | FL.DEGENERATE)
+        assert out.fits["sg", "fixed"].lsq.status & (FL.AT_BOUND | FL.DEGENERATE)
     if name.startswith("backward"):
-        tp = out["fits"][f"{model}_free"][0].theta_p
+        tp = out.fits[model, "free"].lsq.theta_p
         assert abs(np.angle(np.exp(1j * (tp - x[-1])))) < 0.05
 
 

@@ -11,8 +11,14 @@ from scatterlib.errors import ScatterlibError
 HELP = "fit spherical Gaussian and double exponential lobes to a pencil simulation's radiance"
 
 
-def _csv(kind, choices):
+def _csv(kind, names):
+    """A comma list of the fit file layout's ``MODELS`` or ``VARIANTS`` (imported when the
+    option is parsed, so that ``scatterlib --help`` stays quick)."""
+
     def parse(text):
+        from scatterlib.lobes import fitfile
+
+        choices = getattr(fitfile, names)
         items = tuple(s.strip() for s in text.split(",") if s.strip())
         bad = [s for s in items if s not in choices]
         if not items or bad:
@@ -30,14 +36,24 @@ def _pair(text):
     return a, b
 
 
+# FitSettings field -> the option that sets it (library errors name fields, not options)
+OPTION_OF_SETTING = {
+    "models": "--models", "variants": "--variants", "n_sub": "--subsamples", "zero_bins": "--zero-bins",
+    "residuals": "--residuals", "min_nonzero": "--min-nonzero", "min_snr": "--min-snr", "mcmc": "--mcmc",
+    "mcmc_stride": "--mcmc-stride", "mcmc_bins": "--mcmc-bin", "mcmc_variants": "--mcmc-variants",
+    "mcmc_settings.n_tau": "--mcmc-ntau", "mcmc_settings.max_steps": "--mcmc-max-steps",
+    "mcmc_settings.n_walkers": "--mcmc-walkers", "seed": "--seed", "jobs": "--jobs",
+}
+
+
 def register(subparsers):
     p = subparsers.add_parser("fit", help=HELP, description=HELP + ". See docs/lobes.md.")
     p.add_argument("input", metavar="IN.h5", help="pencil simulation file (scatterlib simulate)")
     p.add_argument("-o", "--output", required=True, metavar="FITS.h5", help="output HDF5 file (written atomically)")
     p.add_argument("--figures", metavar="DIR", help="also write the figures (PNG and PDF) to DIR")
-    p.add_argument("--models", default="sg,de", type=_csv("models", ("sg", "de")), help="models to fit (default sg,de)")
-    p.add_argument("--variants", default="fixed,free", type=_csv("variants", ("fixed", "free")),
-                   help="lobe axis from the seed estimate (fixed) and/or fitted (free); default both")
+    p.add_argument("--models", default="sg,de", type=_csv("models", "MODELS"), help="models to fit (default sg,de)")
+    p.add_argument("--variants", default="fixed,free", type=_csv("variants", "VARIANTS"),
+                   help="lobe axis from the starting estimate (fixed) and/or fitted (free); default both")
     p.add_argument("--subsamples", type=int, default=3, metavar="N",
                    help="N x N points per angular bin for the bin-averaged models (default 3)")
     p.add_argument("--zero-bins", choices=("floor", "exclude"), default="floor",
@@ -53,7 +69,7 @@ def register(subparsers):
                    help="sub-grid of the default MCMC bins: every SR-th rho and SZ-th z bin (default 3,4)")
     p.add_argument("--mcmc-bin", type=_pair, action="append", default=[], metavar="I,J",
                    help="also run MCMC in bin (rho index I, z index J); repeatable")
-    p.add_argument("--mcmc-variants", default="fixed,free", type=_csv("mcmc-variants", ("fixed", "free")),
+    p.add_argument("--mcmc-variants", default="fixed,free", type=_csv("mcmc-variants", "VARIANTS"),
                    help="variants that get MCMC (default fixed,free)")
     p.add_argument("--mcmc-ntau", type=float, default=50.0, help="chain length in autocorrelation times (default 50)")
     p.add_argument("--mcmc-max-steps", type=int, default=5000, help="step budget per chain (default 5000)")
@@ -65,6 +81,18 @@ def register(subparsers):
 
 
 def run(args) -> int:
+    from scatterlib.lobes.pipeline import SettingsError
+
+    try:
+        return _run(args)
+    except SettingsError as exc:
+        option = OPTION_OF_SETTING.get(exc.setting)
+        if option is None:
+            raise
+        raise ScatterlibError(f"{option} {exc.requirement}") from None
+
+
+def _run(args) -> int:
     from scatterlib.lobes import fitfile
     from scatterlib.lobes import mcmc as MC
     from scatterlib.lobes import pipeline as P
@@ -74,8 +102,6 @@ def run(args) -> int:
     out_dir = os.path.dirname(os.path.abspath(args.output))
     if not os.path.isdir(out_dir):
         raise ScatterlibError(f"output folder does not exist: {out_dir}")
-    if args.mcmc_walkers and args.mcmc_walkers < 8:
-        raise ScatterlibError("--mcmc-walkers must be >= 8")
     settings = P.FitSettings(
         models=args.models, variants=args.variants, n_sub=args.subsamples, zero_bins=args.zero_bins,
         residuals=args.residuals, min_nonzero=args.min_nonzero, min_snr=args.min_snr, mcmc=args.mcmc,
@@ -100,7 +126,7 @@ def run(args) -> int:
     if args.figures:
         from scatterlib.lobes.figures import make_figures
 
-        paths = make_figures(args.input, args.output, args.figures, n_sub=settings.n_sub)
+        paths = make_figures(args.input, args.output, args.figures)
         if not args.quiet:
             print(f"fit: wrote {len(paths)} figures to {args.figures}", file=sys.stderr)
     return 0

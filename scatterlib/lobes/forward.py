@@ -1,6 +1,6 @@
 """Bin-averaged forward models with analytic Jacobians, vectorised over walkers.
 
-A *variant* is ``fixed`` (lobe axis given, e.g. by the seed report's estimate)
+A *variant* is ``fixed`` (lobe axis given, e.g. by the master's report's estimate)
 or ``free`` (theta_p fitted too). Parameters are in the units of the scaled
 data (radiance divided by the bin's peak S), so amplitudes are O(1) and the
 linear-space exponentials can neither overflow nor lose the whole lobe.
@@ -46,6 +46,12 @@ class ModelSpec:
     def param_names(self) -> tuple[str, ...]:
         base = ("log_mu", "log_lambda") if self.model == "sg" else ("log_m", "kappa", "gamma")
         return base + (("theta_p",) if self.variant == "free" else ())
+
+    @property
+    def derived_names(self) -> tuple[str, ...]:
+        """Parameters derived from the fitted ones: SG lambda; DE the master's report's
+        (log a, beta)."""
+        return ("lambda",) if self.model == "sg" else ("log_a", "beta")
 
     @property
     def n_params(self) -> int:

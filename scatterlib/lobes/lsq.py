@@ -14,7 +14,7 @@ the full (unfolded) number of degrees of freedom.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 from scipy.optimize import least_squares
@@ -31,6 +31,8 @@ COND_MAX = 1e10  # singular-value ratio beyond which a fit is flagged DEGENERATE
 
 @dataclass
 class FitResult:
+    """Least-squares result of one (model, variant) in one spatial bin."""
+
     spec: F.ModelSpec
     x: np.ndarray  # parameters (scaled units; add log(scale) to the amplitude)
     cov: np.ndarray
@@ -40,7 +42,8 @@ class FitResult:
     nfev: int
     theta_p: float  # lobe axis used (fixed) or fitted (free), wrapped to (-pi, pi]
     width: float = np.nan  # angle (rad) at which log L drops by 1 from the axis
-    extra: dict = field(default_factory=dict)
+    chi2_zero: float = np.nan  # sum over zero-count bins of (model / noise floor)^2
+    objective: float = np.nan  # the full (unfolded) linear chi^2 the optimiser saw
 
     @property
     def chi2_red(self) -> float:
@@ -176,7 +179,7 @@ def fit(
         if abs(x[2]) < 1e-6 or not np.all(np.isfinite(M.de_seed_from_internal(*x[:3]))):
             status |= FL.SEED_PARAMS_UNDEFINED
     chi2r, dof, chi2z = report_chi2(spec, x, data, grid, tp)
-    return FitResult(spec, x, cov, chi2r, dof, status, nfev, tp, width, {"chi2_zero": chi2z, "objective": chi2})
+    return FitResult(spec, x, cov, chi2r, dof, status, nfev, tp, width, chi2_zero=chi2z, objective=chi2)
 
 
 def report_chi2(spec, x, data: LobeData, grid: AngularGrid, theta_p=None):

@@ -54,6 +54,8 @@ class McmcSettings:
 
 @dataclass
 class McmcResult:
+    """Posterior summary of one (model, variant) in one spatial bin (scaled units)."""
+
     median: np.ndarray
     p16: np.ndarray
     p84: np.ndarray
@@ -62,8 +64,9 @@ class McmcResult:
     steps: int
     converged: bool
     status: int
-    derived: dict = field(default_factory=dict)  # name -> (p16, median, p84)
+    derived: dict = field(default_factory=dict)  # derived parameter name -> (p16, median, p84)
     samples: np.ndarray | None = None  # thinned flat chain (kept only on request)
+    error: str = ""  # why the chain failed (status MCMC_FAILED), else empty
 
 
 def log_probability_factory(spec: F.ModelSpec, data: LobeData, geom: F.Geometry):
@@ -193,4 +196,4 @@ def run(
             converged, status, derived, flat if keep_samples else None,
         )
     except (ValueError, np.linalg.LinAlgError, FloatingPointError) as exc:  # pragma: no cover
-        return McmcResult(nan, nan, nan, np.full(P, np.nan), np.nan, 0, False, FL.MCMC_FAILED, {"error": str(exc)})
+        return McmcResult(nan, nan, nan, np.full(P, np.nan), np.nan, 0, False, FL.MCMC_FAILED, error=str(exc))

@@ -1,8 +1,10 @@
 """Fit every spatial bin of a pencil simulation: starting estimates, LSQ, MCMC.
 
 ``read_simulation`` loads and checks the tracer's HDF5 file; ``fit_all`` runs
-the per-bin work (in worker processes when ``jobs > 1``) and returns a
-:class:`FitMaps` of (rho, z) arrays ready for :mod:`scatterlib.lobes.fitfile`.
+the per-bin work (:func:`fit_one_bin`, in worker processes when ``jobs > 1``), each
+bin giving a :class:`BinResult`, and :func:`assemble` collects them into a
+:class:`FitMaps` of (rho, z) arrays, which :func:`scatterlib.lobes.fitfile.write` names
+and writes.
 """
 
 from __future__ import annotations
@@ -12,7 +14,7 @@ import os
 import sys
 import time
 from concurrent.futures import ProcessPoolExecutor
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, fields
 
 import multiprocessing as mp
 
@@ -20,6 +22,7 @@ import numpy as np
 
 from scatterlib.errors import ScatterlibError
 
+from . import fitfile as FF
 from . import flags as FL
 from . import forward as F
 from . import lsq
@@ -47,10 +50,18 @@ class SimData:
     attrs: dict = field(default_factory=dict)
     path: str = ""
 
+    def irradiance_at(self, i: int, j: int) -> tuple | None:
+        """Scattered (E_rho, E_z) of bin (i, j), or None when the file has no irradiance."""
+        return None if self.irradiance is None else tuple(self.irradiance[i, j])
+
 
 def read_simulation(path: str) -> SimData:
-    """Read a pencil simulation (via :func:`scatterlib.io.read_result`); bad input raises a
-    one-line ScatterlibError."""
+    """Read a pencil simulation (via :func:`scatterlib.io.read_result`).
+
+    Raises:
+        ScatterlibError: (one line) the file is no pencil simulation with radiance, or its
+            radiance or errors are non-finite, negative or all-zero errors.
+    """
     from scatterlib.io import read_result
 
     res = read_result(path)
@@ -90,6 +101,20 @@ def read_simulation(path: str) -> SimData:
 # ----------------------------------------------------------------------------
 
 
+class SettingsError(ScatterlibError):
+    """A fit setting out of range.
+
+    ``setting`` is the :class:`FitSettings` field (``mcmc_settings.n_tau`` for a field of
+    the MCMC settings) and ``requirement`` what it must satisfy; a command line maps the
+    field to its own option name.
+    """
+
+    def __init__(self, setting: str, requirement: str):
+        self.setting = setting
+        self.requirement = requirement
+        super().__init__(f"fit setting {setting} {requirement}")
+
+
 @dataclass
 class FitSettings:
     models: tuple = ("sg", "de")
@@ -109,32 +134,58 @@ class FitSettings:
     jobs: int = 1
 
     def validate(self):
+        """Raises: SettingsError for the first setting out of range."""
         for m in self.models:
             if m not in F.MODELS:
-                raise ScatterlibError(f"unknown model {m!r} (choose from {', '.join(F.MODELS)})")
-        for v in tuple(self.variants) + tuple(self.mcmc_variants):
-            if v not in F.VARIANTS:
-                raise ScatterlibError(f"unknown variant {v!r} (choose from {', '.join(F.VARIANTS)})")
+                raise SettingsError("models", f"has unknown model {m!r} (choose from {', '.join(F.MODELS)})")
+        for name in ("variants", "mcmc_variants"):
+            for v in getattr(self, name):
+                if v not in F.VARIANTS:
+                    raise SettingsError(name, f"has unknown variant {v!r} (choose from {', '.join(F.VARIANTS)})")
         if self.zero_bins not in ZERO_POLICIES:
-            raise ScatterlibError(f"--zero-bins must be one of {', '.join(ZERO_POLICIES)}")
+            raise SettingsError("zero_bins", f"must be one of {', '.join(ZERO_POLICIES)}")
         if self.residuals not in lsq.RESIDUAL_SPACES:
-            raise ScatterlibError(f"--residuals must be one of {', '.join(lsq.RESIDUAL_SPACES)}")
+            raise SettingsError("residuals", f"must be one of {', '.join(lsq.RESIDUAL_SPACES)}")
         if not 1 <= self.n_sub <= 12:
-            raise ScatterlibError("--subsamples must be between 1 and 12")
+            raise SettingsError("n_sub", "must be between 1 and 12")
         if self.mcmc not in ("default", "all", "none", "list"):
-            raise ScatterlibError("--mcmc must be default, all, none or list")
-        if self.min_nonzero < 1 or self.jobs < 1:
-            raise ScatterlibError("--min-nonzero and --jobs must be >= 1")
+            raise SettingsError("mcmc", "must be default, all, none or list")
+        for name in ("min_nonzero", "jobs"):
+            if getattr(self, name) < 1:
+                raise SettingsError(name, "must be >= 1")
         if any(s < 1 for s in self.mcmc_stride):
-            raise ScatterlibError("--mcmc-stride entries must be >= 1")
+            raise SettingsError("mcmc_stride", "entries must be >= 1")
         ms = self.mcmc_settings
-        if ms.n_tau <= 0 or ms.max_steps < ms.chunk or ms.chunk < 10:
-            raise ScatterlibError("--mcmc-ntau must be > 0 and --mcmc-max-steps >= the chunk (200)")
+        if 0 < ms.n_walkers < 8:
+            raise SettingsError("mcmc_settings.n_walkers", "must be >= 8 (0: the default)")
+        if ms.n_tau <= 0:
+            raise SettingsError("mcmc_settings.n_tau", "must be > 0")
+        if ms.chunk < 10:
+            raise SettingsError("mcmc_settings.chunk", "must be >= 10")
+        if ms.max_steps < ms.chunk:
+            raise SettingsError("mcmc_settings.max_steps", f"must be >= the chunk ({ms.chunk})")
 
     def to_attrs(self) -> dict:
         d = asdict(self)
         d["mcmc_settings"] = asdict(self.mcmc_settings)
         return d
+
+    @classmethod
+    def from_attrs(cls, d: dict) -> FitSettings:
+        """The settings stored in a fit file's ``settings`` attribute (:meth:`to_attrs`).
+
+        Raises:
+            ScatterlibError: the dictionary does not describe fit settings.
+        """
+        d = dict(d)
+        try:
+            ms = MC.McmcSettings(**d.pop("mcmc_settings", {}))
+            for f in fields(cls):
+                if f.name in d and isinstance(d[f.name], list):
+                    d[f.name] = tuple(tuple(v) if isinstance(v, list) else v for v in d[f.name])
+            return cls(**d, mcmc_settings=ms)
+        except TypeError as exc:
+            raise ScatterlibError(f"fit settings not understood: {exc}") from None
 
 
 def specs(settings: FitSettings):
@@ -155,7 +206,7 @@ def mcmc_mask(shape, settings: FitSettings, extra=()):
             mask[i, j] = True
     for i, j in settings.mcmc_bins:
         if not (0 <= i < shape[0] and 0 <= j < shape[1]):
-            raise ScatterlibError(f"MCMC bin ({i}, {j}) is outside the (rho, z) grid {shape}")
+            raise SettingsError("mcmc_bins", f"entry ({i}, {j}) is outside the (rho, z) grid {shape}")
         mask[i, j] = True
     return mask
 
@@ -163,6 +214,41 @@ def mcmc_mask(shape, settings: FitSettings, extra=()):
 # ----------------------------------------------------------------------------
 # Per-bin work
 # ----------------------------------------------------------------------------
+
+
+@dataclass
+class StartEstimate:
+    """The master's report's starting estimate of one model in one bin (scaled units)."""
+
+    theta_p: float
+    x: np.ndarray  # fixed-axis parameters
+    chi2: float  # reported chi^2 of the estimate itself (lsq.report_chi2)
+    dof: int
+
+
+@dataclass
+class ModelFit:
+    """Least squares of one (model, variant) in one bin, and its MCMC where it ran."""
+
+    lsq: lsq.FitResult
+    mcmc: MC.McmcResult | None = None
+
+
+@dataclass
+class BinResult:
+    """Everything fitted in one spatial bin (i, j). Parameters are in scaled units: add
+    ``log_scale`` to the amplitude for the radiance's own units."""
+
+    i: int
+    j: int
+    n_nonzero: int
+    snr: float
+    log_scale: float
+    enough: bool  # enough signal for least squares (else nothing below was computed)
+    starts: dict = field(default_factory=dict)  # model -> StartEstimate
+    fits: dict = field(default_factory=dict)  # (model, variant) -> ModelFit
+
+
 _WORKER = {}
 
 
@@ -174,54 +260,89 @@ def _init_worker(theta_edges, phi_edges, settings):
     kernels.warm_up()
 
 
-def fit_bin(task):
-    """All models and variants of one spatial bin. ``task`` = (i, j, L, err, E or None, do_mcmc)."""
-    i, j, L, err, E, do_mcmc = task
-    grid, st = _WORKER["grid"], _WORKER["settings"]
-    data = prepare(L, err, grid, st.zero_bins)
-    out = {"n_nonzero": data.n_nonzero, "snr": data.snr, "log_scale": float(np.log(data.scale)), "fits": {}}
-    enough = data.n_nonzero >= st.min_nonzero and data.snr >= st.min_snr
-    out["enough"] = enough
-    if not enough:
-        return i, j, out
+def start_estimates(data, grid: AngularGrid, models, irradiance=None) -> dict:
+    """model -> :class:`StartEstimate` for each model in ``models``."""
     starts = {}
-    if "sg" in st.models:
-        tp, x = sg_start(data, grid, E)
+    if "sg" in models:
+        tp, x = sg_start(data, grid, irradiance)
         c2, dof, _ = lsq.report_chi2(F.ModelSpec("sg", "fixed"), x, data, grid, tp)
-        starts["sg"] = (tp, x, c2, dof)
-    if "de" in st.models:
+        starts["sg"] = StartEstimate(tp, x, c2, dof)
+    if "de" in models:
         tp, x, _ = de_start(data, grid)
         c2, dof, _ = lsq.report_chi2(F.ModelSpec("de", "fixed"), x, data, grid, tp)
-        starts["de"] = (tp, x, c2, dof)
-    out["starts"] = starts
-    for model in st.models:
-        tp0, x0 = starts[model][0], starts[model][1]
-        fixed = None
-        for variant in ("fixed", "free"):
-            if variant not in st.variants:
-                continue
-            spec = F.ModelSpec(model, variant)
-            if variant == "fixed":
-                r = lsq.fit(spec, data, grid, x0, theta_p=tp0, residuals=st.residuals, max_nfev=st.max_nfev)
-                fixed = r
-            else:
-                xs = fixed.x if fixed is not None and not fixed.status & FL.LSQ_FAILED else x0
-                r = lsq.fit(spec, data, grid, np.append(xs, tp0), residuals=st.residuals, max_nfev=st.max_nfev)
-            mc = None
-            if do_mcmc and variant in st.mcmc_variants:
-                seed = np.random.SeedSequence([st.seed, i, j, F.MODELS.index(model), F.VARIANTS.index(variant)])
-                mc = MC.run(spec, data, grid, r, seed, st.mcmc_settings)
-            out["fits"][spec.key] = (r, mc)
-    return i, j, out
+        starts["de"] = StartEstimate(tp, x, c2, dof)
+    return starts
+
+
+def mcmc_seed(settings: FitSettings, i: int, j: int, spec: F.ModelSpec) -> np.random.SeedSequence:
+    """The seed of one chain: a function of (seed, bin, model, variant) only, not of ``jobs``."""
+    return np.random.SeedSequence([settings.seed, i, j, F.MODELS.index(spec.model), F.VARIANTS.index(spec.variant)])
+
+
+def fit_model(model, start: StartEstimate, data, grid, settings: FitSettings, mcmc_at=None,
+              keep_samples=False) -> dict:
+    """variant -> :class:`ModelFit` of one model in one bin.
+
+    The fixed variant keeps the starting axis; the free variant starts from the fixed fit
+    (or the starting estimate, where that failed or was not asked for). ``mcmc_at`` is the
+    bin (i, j) when MCMC runs there (for the variants in ``settings.mcmc_variants``).
+    """
+    out, fixed = {}, None
+    for variant in ("fixed", "free"):
+        if variant not in settings.variants:
+            continue
+        spec = F.ModelSpec(model, variant)
+        if variant == "fixed":
+            r = lsq.fit(spec, data, grid, start.x, theta_p=start.theta_p, residuals=settings.residuals,
+                        max_nfev=settings.max_nfev)
+            fixed = r
+        else:
+            xs = fixed.x if fixed is not None and not fixed.status & FL.LSQ_FAILED else start.x
+            r = lsq.fit(spec, data, grid, np.append(xs, start.theta_p), residuals=settings.residuals,
+                        max_nfev=settings.max_nfev)
+        mc = None
+        if mcmc_at is not None and variant in settings.mcmc_variants:
+            seed = mcmc_seed(settings, *mcmc_at, spec)
+            mc = MC.run(spec, data, grid, r, seed, settings.mcmc_settings, keep_samples=keep_samples)
+        out[variant] = ModelFit(r, mc)
+    return out
+
+
+def fit_one_bin(i, j, L, err, irradiance, do_mcmc, grid: AngularGrid, settings: FitSettings,
+                keep_samples=False) -> BinResult:
+    """All models and variants of bin (i, j): radiance ``L`` and errors ``err`` (theta, phi)."""
+    data = prepare(L, err, grid, settings.zero_bins)
+    enough = data.n_nonzero >= settings.min_nonzero and data.snr >= settings.min_snr
+    res = BinResult(i, j, data.n_nonzero, data.snr, float(np.log(data.scale)), enough)
+    if not enough:
+        return res
+    res.starts = start_estimates(data, grid, settings.models, irradiance)
+    for model in settings.models:
+        fits = fit_model(model, res.starts[model], data, grid, settings, (i, j) if do_mcmc else None,
+                         keep_samples)
+        for variant, fit in fits.items():
+            res.fits[model, variant] = fit
+    return res
+
+
+def fit_bin(task) -> BinResult:
+    """Worker entry: ``task`` = (i, j, L, err, E or None, do_mcmc), grid and settings from
+    :func:`_init_worker`."""
+    i, j, L, err, E, do_mcmc = task
+    return fit_one_bin(i, j, L, err, E, do_mcmc, _WORKER["grid"], _WORKER["settings"])
+
+
+def refit_bin(sim: SimData, settings: FitSettings, i: int, j: int, keep_samples: bool = True) -> BinResult:
+    """Fit bin (i, j) again exactly as :func:`fit_all` did (same settings, same chain seeds),
+    with MCMC; with ``keep_samples`` the thinned chains are kept (for corner plots)."""
+    grid = AngularGrid(sim.theta_edges, sim.phi_edges, settings.n_sub)
+    return fit_one_bin(i, j, sim.radiance[i, j], sim.radiance_err[i, j], sim.irradiance_at(i, j), True, grid,
+                       settings, keep_samples)
 
 
 # ----------------------------------------------------------------------------
 # Maps
 # ----------------------------------------------------------------------------
-
-
-def derived_names(spec):
-    return ("lambda",) if spec.model == "sg" else ("log_a", "beta")
 
 
 def _derived_lsq(spec, x, cov):
@@ -241,38 +362,200 @@ def _derived_lsq(spec, x, cov):
     }
 
 
-@dataclass
-class FitMaps:
-    sim: SimData
-    settings: FitSettings
-    data: dict  # name -> (dims tuple, array, attrs dict)
-    mcmc_selected: np.ndarray
-    seconds: dict
-
-
 def _new(shape, fill=np.nan, dtype=float):
     return np.full(shape, fill, dtype=dtype)
 
 
-def fit_all(sim: SimData, settings: FitSettings, extra_mcmc=(), progress=True) -> FitMaps:
-    settings.validate()
-    nr, nz = sim.radiance.shape[:2]
-    sel = mcmc_mask((nr, nz), settings, extra_mcmc)
-    tasks = []
-    for i in range(nr):
-        for j in range(nz):
-            E = None if sim.irradiance is None else tuple(sim.irradiance[i, j])
-            tasks.append((i, j, sim.radiance[i, j], sim.radiance_err[i, j], E, bool(sel[i, j])))
+@dataclass
+class BinMaps:
+    """Per-bin facts over the (rho, z) grid."""
+
+    n_nonzero: np.ndarray
+    snr: np.ndarray
+    log_peak: np.ndarray
+    fitted: np.ndarray
+
+
+@dataclass
+class StartMaps:
+    """Starting estimates of one model: name (see :func:`fitfile.start_names`) -> (rho, z)."""
+
+    model: str
+    values: dict
+
+
+@dataclass
+class ModelMaps:
+    """One (model, variant) over the (rho, z) grid (NaN where nothing was computed).
+
+    ``stats[stat][param]`` for the statistics and parameters of :func:`fitfile.params`.
+    """
+
+    model: str
+    variant: str
+    stats: dict
+    cov: np.ndarray
+    chi2: np.ndarray
+    dof: np.ndarray
+    chi2_zero: np.ndarray
+    width: np.ndarray
+    nfev: np.ndarray
+    status: np.ndarray
+    mcmc_acceptance: np.ndarray
+    mcmc_steps: np.ndarray
+    mcmc_converged: np.ndarray
+
+    @classmethod
+    def empty(cls, spec: F.ModelSpec, shape) -> ModelMaps:
+        stats = {s: {n: _new(shape) for n in FF.params(spec.model, spec.variant, s)} for s in FF.STATS}
+        P = spec.n_params
+        return cls(spec.model, spec.variant, stats, _new(shape + (P, P)), _new(shape), np.zeros(shape, np.int32),
+                   _new(shape), _new(shape), np.zeros(shape, np.int32), np.full(shape, FL.NO_SIGNAL, np.uint16),
+                   _new(shape), np.zeros(shape, np.int32), np.full(shape, -1, np.int8))
+
+    @property
+    def chi2_red(self) -> np.ndarray:
+        with np.errstate(invalid="ignore", divide="ignore"):
+            return np.where(self.dof > 0, self.chi2 / np.maximum(self.dof, 1), np.nan)
+
+    def param(self, name: str, stat: str = "value") -> np.ndarray:
+        return self.stats[stat][name]
+
+    def quantity(self, name: str) -> np.ndarray:
+        if name not in FF.QUANTITIES:
+            raise ValueError(f"unknown fit quantity {name!r}")
+        return getattr(self, name)
+
+
+@dataclass
+class FitMaps:
+    sim: SimData
+    settings: FitSettings
+    bins: BinMaps
+    starts: dict  # model -> StartMaps
+    fits: dict  # (model, variant) -> ModelMaps
+    mcmc_selected: np.ndarray
+    seconds: dict
+
+
+def bin_maps(results, shape) -> BinMaps:
+    """Bins with counts, S/N, peak and whether least squares ran, over the grid."""
+    n_nonzero = np.zeros(shape, np.int32)
+    snr = np.zeros(shape)
+    log_scale = _new(shape)
+    fitted = np.zeros(shape, np.uint8)
+    for r in results:
+        n_nonzero[r.i, r.j] = r.n_nonzero
+        snr[r.i, r.j] = r.snr
+        log_scale[r.i, r.j] = r.log_scale
+        fitted[r.i, r.j] = bool(r.enough)
+    return BinMaps(n_nonzero, snr, np.where(fitted > 0, log_scale, np.nan), fitted)
+
+
+def start_maps(results, shape, model) -> StartMaps:
+    """The starting estimates of ``model`` (amplitude in the radiance's units) over the grid."""
+    names = FF.start_names(model)
+    values = {n: _new(shape) for n in names}
+    for r in results:
+        if not r.enough:
+            continue
+        s = r.starts[model]
+        x = np.array(s.x, float)
+        x[0] += r.log_scale
+        for n, v in zip(names, x):
+            values[n][r.i, r.j] = v
+        values["theta_p"][r.i, r.j] = s.theta_p
+        values["chi2_red"][r.i, r.j] = s.chi2 / s.dof if s.dof > 0 else np.nan
+    return StartMaps(model, values)
+
+
+def _put_lsq(m: ModelMaps, spec, r: BinResult, fit: lsq.FitResult):
+    """Least-squares values and errors (amplitude unscaled), derived parameters, chi^2, ... of bin r."""
+    i, j = r.i, r.j
+    value, err = m.stats["value"], m.stats["err"]
+    x = fit.x.copy()
+    x[0] += r.log_scale
+    for k, n in enumerate(spec.param_names):
+        value[n][i, j] = x[k]
+        err[n][i, j] = fit.err[k]
+    if spec.variant == "fixed":
+        value["theta_p"][i, j], err["theta_p"][i, j] = fit.theta_p, 0.0
+    for n, (v, e) in _derived_lsq(spec, x, fit.cov).items():
+        value[n][i, j], err[n][i, j] = v, e
+    m.cov[i, j] = fit.cov
+    m.chi2[i, j], m.dof[i, j] = fit.chi2, fit.dof
+    m.chi2_zero[i, j] = fit.chi2_zero
+    m.width[i, j], m.nfev[i, j] = fit.width, fit.nfev
+
+
+def _put_mcmc(m: ModelMaps, spec, r: BinResult, mc: MC.McmcResult):
+    """MCMC quantiles (amplitudes unscaled), autocorrelation times and chain facts of bin r."""
+    i, j = r.i, r.j
+    shift = np.zeros(spec.n_params)
+    shift[0] = r.log_scale
+    med, p16, p84 = (m.stats[s] for s in FF.MCMC_QUANTILES)
+    for k, n in enumerate(spec.param_names):
+        med[n][i, j] = mc.median[k] + shift[k]
+        p16[n][i, j] = mc.p16[k] + shift[k]
+        p84[n][i, j] = mc.p84[k] + shift[k]
+        m.stats["mcmc_tau"][n][i, j] = mc.tau[k]
+    for n in spec.derived_names:
+        q = np.array(mc.derived.get(n, (np.nan,) * 3), float)
+        if n == "log_a":
+            q = q + r.log_scale
+        p16[n][i, j], med[n][i, j], p84[n][i, j] = q
+    m.mcmc_acceptance[i, j], m.mcmc_steps[i, j], m.mcmc_converged[i, j] = mc.acceptance, mc.steps, int(mc.converged)
+
+
+def _clip_nonfinite_lsq(m: ModelMaps, i, j) -> int:
+    """No NaN/inf survives in a fitted bin: non-finite LSQ values or errors are clipped and
+    the bin flagged LSQ_FAILED (returned bit; 0 when all is finite)."""
+    lsq_stats = (m.stats["value"], m.stats["err"])
+    vals = [d[n][i, j] for d in lsq_stats for n in d] + [m.chi2[i, j]]
+    if np.all(np.isfinite(vals)):
+        return 0
+    for d in lsq_stats:
+        for n in d:
+            d[n][i, j] = np.nan_to_num(d[n][i, j], nan=0.0, posinf=1e300, neginf=-1e300)
+    return FL.LSQ_FAILED
+
+
+def model_maps(results, shape, spec: F.ModelSpec) -> ModelMaps:
+    """One (model, variant) over the grid: least squares, MCMC where it ran, status bits."""
+    m = ModelMaps.empty(spec, shape)
+    for r in results:
+        fit = r.fits.get((spec.model, spec.variant))
+        if fit is None:
+            continue
+        _put_lsq(m, spec, r, fit.lsq)
+        status = fit.lsq.status
+        if fit.mcmc is not None:
+            status |= fit.mcmc.status
+            _put_mcmc(m, spec, r, fit.mcmc)
+        status |= _clip_nonfinite_lsq(m, r.i, r.j)
+        m.status[r.i, r.j] = status
+    return m
+
+
+def assemble(results, shape, settings: FitSettings):
+    """Collect the bins' :class:`BinResult` into (BinMaps, model -> StartMaps, (model, variant) -> ModelMaps)."""
+    return (bin_maps(results, shape),
+            {model: start_maps(results, shape, model) for model in settings.models},
+            {(s.model, s.variant): model_maps(results, shape, s) for s in specs(settings)})
+
+
+def _bin_tasks(sim: SimData, sel):
+    nr, nz = sel.shape
+    tasks = [(i, j, sim.radiance[i, j], sim.radiance_err[i, j], sim.irradiance_at(i, j), bool(sel[i, j]))
+             for i in range(nr) for j in range(nz)]
     # MCMC bins first so the slow tasks do not end up alone at the tail
     tasks.sort(key=lambda t: not t[5])
-    t0 = time.perf_counter()
+    return tasks
+
+
+def _run_tasks(sim: SimData, settings: FitSettings, tasks, report) -> list:
+    """:func:`fit_bin` of every task, serially or in ``settings.jobs`` worker processes."""
     results = []
-
-    def report(n, final=False):
-        if progress:
-            print(f"fit: {n}/{len(tasks)} bins ({int(sel.sum())} with MCMC), {time.perf_counter() - t0:.0f} s",
-                  file=sys.stderr, flush=True)
-
     step = max(1, len(tasks) // 10)
     if settings.jobs > 1:
         method = "fork" if "fork" in mp.get_all_start_methods() else "spawn"
@@ -289,136 +572,27 @@ def fit_all(sim: SimData, settings: FitSettings, extra_mcmc=(), progress=True) -
             results.append(fit_bin(task))
             if n % step == 0:
                 report(n)
+    return results
+
+
+def fit_all(sim: SimData, settings: FitSettings, extra_mcmc=(), progress=True) -> FitMaps:
+    """Fit every bin of ``sim``; MCMC in the bins of :func:`mcmc_mask` (plus ``extra_mcmc``).
+
+    Raises:
+        SettingsError: a setting is out of range.
+    """
+    settings.validate()
+    nr, nz = sim.radiance.shape[:2]
+    sel = mcmc_mask((nr, nz), settings, extra_mcmc)
+    tasks = _bin_tasks(sim, sel)
+    t0 = time.perf_counter()
+
+    def report(n):
+        if progress:
+            print(f"fit: {n}/{len(tasks)} bins ({int(sel.sum())} with MCMC), {time.perf_counter() - t0:.0f} s",
+                  file=sys.stderr, flush=True)
+
+    results = _run_tasks(sim, settings, tasks, report)
     elapsed = time.perf_counter() - t0
-    maps = assemble(results, (nr, nz), settings)
-    return FitMaps(sim, settings, maps, sel, {"fit_seconds": elapsed})
-
-
-def assemble(results, shape, settings: FitSettings) -> dict:
-    """Collect per-bin results into named (rho, z) maps (NaN where nothing was computed)."""
-    D = {}
-    rz = ("rho", "z")
-
-    def put(name, arr, units="", long_name="", dims=rz):
-        D[name] = (dims, arr, {"units": units, "long_name": long_name})
-
-    n_nonzero = np.zeros(shape, np.int32)
-    snr = np.zeros(shape)
-    log_scale = _new(shape)
-    fitted = np.zeros(shape, np.uint8)
-    for i, j, out in results:
-        n_nonzero[i, j] = out["n_nonzero"]
-        snr[i, j] = out["snr"]
-        log_scale[i, j] = out["log_scale"]
-        fitted[i, j] = bool(out["enough"])
-    put("n_nonzero", n_nonzero, "1", "angular bins with counts")
-    put("snr", snr, "1", "sqrt(sum over bins with counts of (L/sigma)^2)")
-    put("log_peak", np.where(fitted > 0, log_scale, np.nan), "log(mfp^-2 sr^-1)", "log of the largest bin radiance")
-    put("fitted", fitted, "1", "1 if the bin had enough signal for least squares")
-    # starting estimates (the seed report's procedure)
-    for model in settings.models:
-        names = ("log_mu", "log_lambda") if model == "sg" else ("log_m", "kappa", "gamma")
-        arrs = {n: _new(shape) for n in names + ("theta_p", "chi2_red")}
-        for i, j, out in results:
-            if not out["enough"]:
-                continue
-            tp, x, c2, dof = out["starts"][model]
-            x = np.array(x, float)
-            x[0] += out["log_scale"]
-            for n, v in zip(names, x):
-                arrs[n][i, j] = v
-            arrs["theta_p"][i, j] = tp
-            arrs["chi2_red"][i, j] = c2 / dof if dof > 0 else np.nan
-        for n, a in arrs.items():
-            put(f"{model}_start_{n}", a, _units(n), f"{model.upper()} starting estimate (seed report): {n}")
-    for spec in specs(settings):
-        key = spec.key
-        P = spec.n_params
-        names = spec.param_names
-        dn = derived_names(spec)
-        pv = {n: _new(shape) for n in names + ("theta_p",) + dn}
-        pe = {n: _new(shape) for n in names + ("theta_p",) + dn}
-        cov = _new(shape + (P, P))
-        chi2 = _new(shape)
-        dof = np.zeros(shape, np.int32)
-        chi2z = _new(shape)
-        width = _new(shape)
-        nfev = np.zeros(shape, np.int32)
-        status = np.full(shape, FL.NO_SIGNAL, np.uint16)
-        mq = {q: {n: _new(shape) for n in names + dn} for q in ("median", "p16", "p84")}
-        mtau = {n: _new(shape) for n in names}
-        macc = _new(shape)
-        msteps = np.zeros(shape, np.int32)
-        mconv = np.full(shape, -1, np.int8)
-        for i, j, out in results:
-            if key not in out.get("fits", {}):
-                continue
-            r, mc = out["fits"][key]
-            x = r.x.copy()
-            x[0] += out["log_scale"]
-            for k, n in enumerate(names):
-                pv[n][i, j] = x[k]
-                pe[n][i, j] = r.err[k]
-            if spec.variant == "fixed":
-                pv["theta_p"][i, j], pe["theta_p"][i, j] = r.theta_p, 0.0
-            for n, (v, e) in _derived_lsq(spec, x, r.cov).items():
-                pv[n][i, j], pe[n][i, j] = v, e
-            cov[i, j] = r.cov
-            chi2[i, j], dof[i, j] = r.chi2, r.dof
-            chi2z[i, j] = r.extra.get("chi2_zero", np.nan)
-            width[i, j], nfev[i, j] = r.width, r.nfev
-            st = r.status
-            if mc is not None:
-                st |= mc.status
-                shift = np.zeros(P)
-                shift[0] = out["log_scale"]
-                for k, n in enumerate(names):
-                    mq["median"][n][i, j] = mc.median[k] + shift[k]
-                    mq["p16"][n][i, j] = mc.p16[k] + shift[k]
-                    mq["p84"][n][i, j] = mc.p84[k] + shift[k]
-                    mtau[n][i, j] = mc.tau[k]
-                for n in dn:
-                    q = np.array(mc.derived.get(n, (np.nan,) * 3), float)
-                    if n == "log_a":
-                        q = q + out["log_scale"]
-                    mq["p16"][n][i, j], mq["median"][n][i, j], mq["p84"][n][i, j] = q
-                macc[i, j], msteps[i, j], mconv[i, j] = mc.acceptance, mc.steps, int(mc.converged)
-            # no NaN/inf survives in a fitted bin: anything non-finite is flagged and clipped
-            vals = [pv[n][i, j] for n in pv] + [pe[n][i, j] for n in pe] + [chi2[i, j]]
-            if not np.all(np.isfinite(vals)):
-                st |= FL.LSQ_FAILED
-                for dct in (pv, pe):
-                    for n in dct:
-                        dct[n][i, j] = np.nan_to_num(dct[n][i, j], nan=0.0, posinf=1e300, neginf=-1e300)
-            status[i, j] = st
-        what = f"{spec.model.upper()} ({spec.variant} axis)"
-        for n in pv:
-            put(f"{key}_{n}", pv[n], _units(n), f"{what} least-squares {n}")
-            put(f"{key}_{n}_err", pe[n], _units(n), f"{what} least-squares 1-sigma error of {n} (from the Jacobian, not scaled by chi2)")
-        D[f"{key}_cov"] = (rz + (f"{key}_param", f"{key}_param_b"), cov,
-                           {"units": "", "long_name": f"{what} LSQ covariance of ({', '.join(names)})"})
-        put(f"{key}_chi2", chi2, "1", f"{what} chi^2 over angular bins with counts (file errors)")
-        put(f"{key}_dof", dof, "1", f"{what} degrees of freedom (bins with counts - parameters)")
-        with np.errstate(invalid="ignore", divide="ignore"):
-            put(f"{key}_chi2_red", np.where(dof > 0, chi2 / np.maximum(dof, 1), np.nan), "1", f"{what} reduced chi^2")
-        put(f"{key}_chi2_zero", chi2z, "1", f"{what} sum over zero-count bins of (model / noise floor)^2")
-        put(f"{key}_width", width, "rad", f"{what} angle from the axis where log L drops by 1")
-        put(f"{key}_nfev", nfev, "1", f"{what} least-squares function evaluations")
-        D[f"{key}_status"] = (rz, status, {"units": "1", "long_name": f"{what} status bits", "flags": FL.as_attr()})
-        for q in mq:
-            for n in mq[q]:
-                put(f"{key}_{n}_mcmc_{q}", mq[q][n], _units(n), f"{what} MCMC {q} of {n}")
-        for n in mtau:
-            put(f"{key}_{n}_mcmc_tau", mtau[n], "steps", f"{what} integrated autocorrelation time of {n}")
-        put(f"{key}_mcmc_acceptance", macc, "1", f"{what} mean MCMC acceptance fraction")
-        put(f"{key}_mcmc_steps", msteps, "steps", f"{what} MCMC chain length")
-        put(f"{key}_mcmc_converged", mconv, "1", f"{what} 1: chain >= n_tau tau, 0: not converged, -1: not run")
-    return D
-
-
-def _units(name):
-    return {
-        "log_mu": "log(mfp^-2 sr^-1)", "log_m": "log(mfp^-2 sr^-1)", "log_a": "log(mfp^-2 sr^-1)",
-        "log_lambda": "log(1)", "lambda": "1", "kappa": "1", "gamma": "1", "beta": "1",
-        "theta_p": "rad", "chi2_red": "1",
-    }.get(name, "1")
+    bins, starts, fits = assemble(results, (nr, nz), settings)
+    return FitMaps(sim, settings, bins, starts, fits, sel, {"fit_seconds": elapsed})
