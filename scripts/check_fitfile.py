@@ -11,7 +11,10 @@ compares the two fit files:
   the same attributes (values compared exactly), and the same dimension scales attached;
 - the same root attributes.
 
-Allowed differences, each reported: the root attribute ``fit_seconds`` (wall time), and the
+Then the readers: ``scatterlib summarize``, ``scatterlib study lobe-errors`` and ``scatterlib
+study extremes`` read the same fit file in both trees; their tables must be byte-identical.
+
+Allowed differences in the fit files, each reported: the root attribute ``fit_seconds`` (wall time), and the
 source's name for the master's report in ``long_name`` texts ("seed report" became "the
 master's report"): a ``long_name`` passes if it equals the old one after that substitution.
 Exit status 0 when the files agree, 1 otherwise.
@@ -29,10 +32,14 @@ import numpy as np
 
 HERE = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
-# (name, fit options): MCMC in a few bins with the defaults, and the other code paths
+# (name, fit options): MCMC in a few bins with the defaults, the default MCMC bins (coarse
+# sub-grid + figure bins) in 2 worker processes, and the other residual and zero-bin policies.
+# Later options win, so "--jobs 2" overrides the "--jobs 1" put first.
 CASES = [
     ("lsq+mcmc", ["--mcmc", "list", "--mcmc-bin", "1,3", "--mcmc-bin", "3,5", "--mcmc-bin", "4,8",
                   "--mcmc-max-steps", "1000", "--seed", "7"]),
+    ("default-mcmc+2jobs", ["--mcmc", "default", "--mcmc-max-steps", "400", "--mcmc-variants", "fixed",
+                            "--models", "sg", "--jobs", "2"]),
     ("log+exclude", ["--residuals", "log", "--zero-bins", "exclude", "--mcmc", "none",
                      "--models", "de", "--variants", "free"]),
 ]
@@ -116,6 +123,32 @@ def compare(base_path, head_path):
         return problems, notes, len(na & nb), n_attrs
 
 
+READER_TABLES = [
+    ("summarize", lambda sim, fit, out: ["summarize", "--fits", fit, "--out-dir", out, "--quiet"],
+     "lobe_models.csv"),
+    ("lobe-errors", lambda sim, fit, out: ["study", "lobe-errors", fit, "--bin", "1,3", "--bin", "3,5",
+                                           "--variant", "free", "--out-dir", out], "lobe_errors.csv"),
+    ("extremes", lambda sim, fit, out: ["study", "extremes", sim, "--fits", fit, "--out-dir", out],
+     "extremes.csv"),
+]
+
+
+def check_readers(sim, fit, base, work) -> bool:
+    """Run every fit-file reader on ``fit`` in both trees; True when a table differs."""
+    failed = False
+    for name, argv, table in READER_TABLES:
+        text = {}
+        for label, tree in (("base", base), ("head", HERE)):
+            out = os.path.join(work, f"{name}_{label}")
+            run(argv(sim, fit, out), tree, work)
+            with open(os.path.join(out, table), "rb") as fh:
+                text[label] = fh.read()
+        same = text["base"] == text["head"]
+        print(f"reader {name}: {table} ({len(text['head'])} bytes) {'identical' if same else 'DIFFERS'}")
+        failed |= not same
+    return failed
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("base", help="source tree of the base commit")
@@ -130,8 +163,9 @@ def main():
          "--seed", "3", "--batches", "16", "--set", "grid.n_rho=6", "--set", "grid.n_z=10",
          "--set", "grid.n_theta=18", "--set", "grid.n_phi=18", "-o", sim, "--quiet"], HERE, work)
     failed = False
+    paths_of = {}
     for name, opts in CASES:
-        paths = {}
+        paths = paths_of[name] = {}
         for label, tree in (("base", base), ("head", HERE)):
             paths[label] = os.path.join(work, f"fit_{name}_{label}.h5")
             where = run(["fit", sim, "-o", paths[label], "--jobs", "1", "-q", *opts], tree, work)
@@ -145,7 +179,9 @@ def main():
         for p in problems:
             print(f"  DIFFERS: {p}")
         failed |= bool(problems)
-    print("check_fitfile: " + ("FAILED" if failed else "the fit files agree in every variable and attribute"))
+    failed |= check_readers(sim, paths_of["lsq+mcmc"]["base"], base, work)
+    print("check_fitfile: " + ("FAILED" if failed else
+                               "the fit files agree in every variable and attribute, the readers' tables byte for byte"))
     return 1 if failed else 0
 
 

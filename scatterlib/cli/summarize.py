@@ -26,9 +26,8 @@ import tempfile
 import numpy as np
 
 from scatterlib.errors import ScatterlibError
+from scatterlib.plotting import pyplot, save_figure
 
-MODELS = ("sg", "de")
-VARIANTS = ("fixed", "free")
 NEAR_RADIUS = 1.0  # mfp: "near the source" as in the lobe-model study
 LOBE_COLUMNS = ("g", "albedo", "variant", "region", "n_bins", "frac_de_better",
                 "median_chi2_red_sg", "median_chi2_red_de", "file")
@@ -57,35 +56,27 @@ def _say(args, msg):
 
 def lobe_rows(path: str) -> list[dict]:
     """One row per (variant, region) of one fit file."""
-    import xarray as xr
+    from scatterlib.lobes.fitfile import VARIANTS, FitFile
 
-    try:
-        ds = xr.open_dataset(path, engine="h5netcdf")
-    except (OSError, ValueError) as exc:
-        raise ScatterlibError(f"cannot read fit file {path}: {exc}") from None
-    with ds:
-        try:
-            g, albedo = float(ds.attrs["source_g"]), float(ds.attrs["source_albedo"])
-        except KeyError as exc:
-            raise ScatterlibError(f"{path}: not a scatterlib fit file (no attribute {exc})") from None
-        rho, z = np.meshgrid(ds["rho"].values, ds["z"].values, indexing="ij")
-        near = np.hypot(rho, z) < NEAR_RADIUS
-        rows = []
-        for variant in VARIANTS:
-            names = [f"{m}_{variant}_chi2_red" for m in MODELS]
-            if not all(n in ds for n in names):
-                continue
-            sg, de = (ds[n].transpose("rho", "z").values for n in names)
-            both = np.isfinite(sg) & np.isfinite(de)
-            for region, mask in (("all", both), ("near", both & near)):
-                n = int(mask.sum())
-                rows.append({
-                    "g": g, "albedo": albedo, "variant": variant, "region": region, "n_bins": n,
-                    "frac_de_better": float(np.mean(de[mask] < sg[mask])) if n else np.nan,
-                    "median_chi2_red_sg": float(np.median(sg[mask])) if n else np.nan,
-                    "median_chi2_red_de": float(np.median(de[mask])) if n else np.nan,
-                    "file": path,
-                })
+    ff = FitFile.open(path)
+    g, albedo = float(ff.source("g")), float(ff.source("albedo"))
+    rho, z = np.meshgrid(ff.rho, ff.z, indexing="ij")
+    near = np.hypot(rho, z) < NEAR_RADIUS
+    rows = []
+    for variant in VARIANTS:
+        if not (ff.has("sg", variant) and ff.has("de", variant)):
+            continue
+        sg, de = (ff.quantity(m, variant, "chi2_red") for m in ("sg", "de"))
+        both = np.isfinite(sg) & np.isfinite(de)
+        for region, mask in (("all", both), ("near", both & near)):
+            n = int(mask.sum())
+            rows.append({
+                "g": g, "albedo": albedo, "variant": variant, "region": region, "n_bins": n,
+                "frac_de_better": float(np.mean(de[mask] < sg[mask])) if n else np.nan,
+                "median_chi2_red_sg": float(np.median(sg[mask])) if n else np.nan,
+                "median_chi2_red_de": float(np.median(de[mask])) if n else np.nan,
+                "file": path,
+            })
     if not rows:
         raise ScatterlibError(f"{path}: no reduced chi^2 of both models (sg and de) in any variant")
     return rows
@@ -124,6 +115,8 @@ def _lobe_dataset(rows):
     """The lobe table as an xarray Dataset over (variant, region, g, albedo)."""
     import xarray as xr
 
+    from scatterlib.lobes.fitfile import VARIANTS
+
     gs = sorted({r["g"] for r in rows})
     als = sorted({r["albedo"] for r in rows})
     variants = [v for v in VARIANTS if any(r["variant"] == v for r in rows)]
@@ -150,13 +143,8 @@ def _lobe_dataset(rows):
     return ds
 
 
-def _save(fig, out, name):
-    for ext in ("png", "pdf"):
-        fig.savefig(os.path.join(out, f"{name}.{ext}"), dpi=130, bbox_inches="tight")
-
-
 def fig_wins(ds, out):
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     nv, nr = ds.sizes["variant"], ds.sizes["region"]
     fig, axes = plt.subplots(nv, nr, figsize=(4.2 * nr, 3.4 * nv), squeeze=False,
@@ -181,12 +169,11 @@ def fig_wins(ds, out):
                  label=r"fraction of bins where DE has lower $\chi^2_\nu$ than SG")
     fig.suptitle("Where each lobe model wins (red: double exponential, blue: spherical Gaussian);"
                  " numbers: fraction (bins)", fontsize=10)
-    _save(fig, out, "lobe_model_wins")
-    plt.close(fig)
+    save_figure(fig, os.path.join(out, "lobe_model_wins"))
 
 
 def fig_chi2(ds, out):
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     variants = list(ds["variant"].values)
     fig, axes = plt.subplots(1, len(variants), figsize=(5 * len(variants), 3.8), squeeze=False,
@@ -205,12 +192,11 @@ def fig_chi2(ds, out):
         ax.grid(alpha=0.3, which="both")
         ax.legend(fontsize=7, ncol=2)
     fig.suptitle("Goodness of fit of both lobe models across the sweep (1 = as good as the noise)")
-    _save(fig, out, "lobe_model_chi2")
-    plt.close(fig)
+    save_figure(fig, os.path.join(out, "lobe_model_chi2"))
 
 
 def fig_validation(rows, out):
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     models = sorted({r["model"] for r in rows if r.get("model") and r["model"] != "simulation"})
     keys = [k for k in ("rms_rel_err_near", "rms_rel_err_far") if k in rows[0]]
@@ -238,15 +224,12 @@ def fig_validation(rows, out):
         ax.grid(alpha=0.3, which="both")
         ax.legend(fontsize=6, ncol=2)
     fig.suptitle("Point source: error of each approximation against the exact transport solution")
-    _save(fig, out, "validation_errors")
-    plt.close(fig)
+    save_figure(fig, os.path.join(out, "validation_errors"))
     return True
 
 
 def run(args) -> int:
-    import matplotlib
-
-    matplotlib.use("Agg")
+    pyplot()  # headless backend before any figure
     if not args.fits and not args.validation:
         raise ScatterlibError("nothing to summarise: give --fits and/or --validation")
     lobe = [row for path in args.fits for row in lobe_rows(path)]

@@ -1,9 +1,14 @@
-"""Figures of the lobe fits (seed report Figs. 4.5, 4.6, 4.8, 4.9, 4.10 and diagnostics).
+"""Figures of the lobe fits (the master's report's Figs. 4.5, 4.6, 4.8, 4.9, 4.10 and diagnostics).
 
-Every figure is written as PNG and PDF. Data in the phi = 0 plane are the two
-phi bins next to phi = 0 (the "phi = 0" side, theta_s = theta) and next to
-phi = pi (theta_s = -theta); models are shown as their averages over the same
-bins, exactly what the fit compared.
+Every figure is written as PNG and PDF. Figures plot what the fit file holds (read through
+:class:`scatterlib.lobes.fitfile.FitFile`); the one exception, the corner plot, needs the
+chains themselves, which the file does not keep: it fits its bin again with
+:func:`scatterlib.lobes.pipeline.refit_bin`, the same function and settings (read back from
+the file) as ``scatterlib fit``, so its chain is the one the file summarises.
+
+Data in the phi = 0 plane are the two phi bins next to phi = 0 (the "phi = 0" side,
+theta_s = theta) and next to phi = pi (theta_s = -theta); models are shown as their
+averages over the same bins, exactly what the fit compared.
 """
 
 from __future__ import annotations
@@ -17,6 +22,7 @@ from scatterlib.plotting import pyplot, save_figure
 
 from . import forward as F
 from .data import AngularGrid
+from .fitfile import FitFile, fit_key
 
 BLUE, ORANGE, GREEN = "tab:blue", "tab:orange", "tab:green"
 
@@ -38,7 +44,7 @@ class FigureBins:
 
 
 def figure_bins(rho, z) -> FigureBins:
-    """Bins shown in the figures: lobes every ~0.75 mfp, the seed's Fig. 4.8 and 4.6 locations."""
+    """Bins shown in the figures: lobes every ~0.75 mfp, the master's report's Fig. 4.8 and 4.6 locations."""
     rho, z = np.asarray(rho), np.asarray(z)
     rs = sorted({_nearest(rho, r) for r in np.arange(rho.min(), rho.max() + 1e-9, 0.7)} | {len(rho) - 1})
     zs = sorted({_nearest(z, v) for v in np.arange(z.min(), z.max() + 1e-9, 0.75)} | {len(z) - 1})
@@ -57,41 +63,32 @@ def _save(fig, outdir, name, paths):
 class _Ctx:
     """Simulation + fits, with helpers to evaluate the fitted models in any bin."""
 
-    def __init__(self, sim_path, fit_path, n_sub):
-        import xarray as xr
-
-        from .pipeline import read_simulation
+    def __init__(self, sim_path, fit_path):
+        from .pipeline import FitSettings, read_simulation
 
         self.sim = read_simulation(sim_path)
-        self.ds = xr.open_dataset(fit_path, engine="h5netcdf").load()
-        self.grid = AngularGrid(self.sim.theta_edges, self.sim.phi_edges, n_sub)
-        g = self.grid
+        self.fits = FitFile.open(fit_path)
+        self.settings = FitSettings.from_attrs(self.fits.settings)
+        self.grid = AngularGrid(self.sim.theta_edges, self.sim.phi_edges, self.settings.n_sub)
         # phi bins next to 0 and next to pi
-        pc = g.phi_centre
-        self.k0 = [int(np.argmin(np.abs(np.angle(np.exp(1j * pc))))),
-                   int(np.argmin(np.abs(np.angle(np.exp(1j * (pc - 2 * np.pi))))))]
+        pc = self.grid.phi_centre
         d0 = np.abs(np.angle(np.exp(1j * pc)))
         self.k0 = list(np.argsort(d0)[:2])
         dpi = np.abs(np.angle(np.exp(1j * (pc - np.pi))))
         self.kpi = list(np.argsort(dpi)[:2])
 
-    def has(self, key):
-        return f"{key}_status" in self.ds
+    def has(self, model, variant):
+        return self.fits.has(model, variant)
 
-    def params(self, key, i, j):
-        spec = F.ModelSpec(*key.split("_"))
-        x = np.array([float(self.ds[f"{key}_{n}"].values[i, j]) for n in spec.param_names])
-        tp = float(self.ds[f"{key}_theta_p"].values[i, j])
-        return spec, x, tp
-
-    def model_grid(self, key, i, j):
+    def model_grid(self, model, variant, i, j):
         """Bin-averaged model on the full (theta, phi) grid (unscaled), or None."""
-        if not self.has(key):
+        if not self.has(model, variant):
             return None
-        spec, x, tp = self.params(key, i, j)
+        x, tp = self.fits.fitted_vector(model, variant, i, j)
         if not np.all(np.isfinite(x)):
             return None
-        geom = F.Geometry(self.grid, tp if spec.variant == "fixed" else None)
+        spec = F.ModelSpec(model, variant)
+        geom = F.Geometry(self.grid, tp if variant == "fixed" else None)
         return self.grid.unfold(F.predict(spec, x[None], geom)[0])
 
     def plane(self, arr):
@@ -103,12 +100,16 @@ class _Ctx:
         return th, np.concatenate([api[::-1], a0])
 
 
+LABEL = {"sg": ("SG", ORANGE), "de": ("DE", GREEN)}
+
+
 def _models(ctx, variant="fixed"):
-    return [(k, lab, c) for k, lab, c in ((f"sg_{variant}", "SG", ORANGE), (f"de_{variant}", "DE", GREEN)) if ctx.has(k)]
+    """(model, label, colour) of each model fitted with the ``variant`` axis."""
+    return [(m, *LABEL[m]) for m in LABEL if ctx.has(m, variant)]
 
 
 def fig_lobes(ctx, bins, outdir, paths, variant="fixed"):
-    """Seed Figs. 4.5 / 4.10: lobes in the phi = 0 plane at their (rho, z) positions."""
+    """The master's report's Figs. 4.5 / 4.10: lobes in the phi = 0 plane at their (rho, z) positions."""
     import matplotlib.pyplot as plt
 
     rho, z = ctx.sim.rho, ctx.sim.z
@@ -122,8 +123,8 @@ def fig_lobes(ctx, bins, outdir, paths, variant="fixed"):
             if not np.any(L > 0):
                 continue
             curves = [("simulation", BLUE, L)]
-            for key, lab, c in _models(ctx, variant):
-                m = ctx.model_grid(key, i, j)
+            for model, lab, c in _models(ctx, variant):
+                m = ctx.model_grid(model, variant, i, j)
                 if m is not None:
                     curves.append((lab, c, m))
             th, v = ctx.plane(L)
@@ -150,7 +151,7 @@ def fig_lobes(ctx, bins, outdir, paths, variant="fixed"):
 
 
 def fig_profiles(ctx, bins, outdir, paths):
-    """Seed Fig. 4.8: log L against theta and against 1 - cos(theta - theta0)."""
+    """The master's report's Fig. 4.8: log L against theta and against 1 - cos(theta - theta0)."""
     import matplotlib.pyplot as plt
 
     fig, axes = plt.subplots(len(bins), 2, figsize=(10, 3.2 * len(bins)))
@@ -160,7 +161,6 @@ def fig_profiles(ctx, bins, outdir, paths):
         th, v = ctx.plane(L)
         _, e = ctx.plane(E)
         theta0 = th[np.argmax(v)]
-        key0 = "de_fixed" if ctx.has("de_fixed") else None
         pos = v > 0
         for col in range(2):
             ax = axes[row, col]
@@ -168,8 +168,8 @@ def fig_profiles(ctx, bins, outdir, paths):
             ax.errorbar(xd[pos], v[pos], yerr=np.minimum(e[pos], 0.999 * v[pos]), fmt=".", ms=3,
                         color=BLUE, label="simulation", elinewidth=0.6)
             for variant, ls in (("fixed", "-"), ("free", ":")):
-                for key, lab, c in _models(ctx, variant):
-                    m = ctx.model_grid(key, i, j)
+                for model, lab, c in _models(ctx, variant):
+                    m = ctx.model_grid(model, variant, i, j)
                     if m is None:
                         continue
                     _, mv = ctx.plane(m)
@@ -187,9 +187,8 @@ def fig_profiles(ctx, bins, outdir, paths):
             ax.grid(alpha=0.3)
             ax.set_title(rf"$\rho$ = {ctx.sim.rho[i]:.2f}, z = {ctx.sim.z[j]:.2f} mfp" +
                          (rf", $\theta_0$ = {theta0:.2f}" if col == 1 else ""), fontsize=9)
-        del key0
     axes[0, 0].legend(fontsize=7)
-    fig.suptitle(r"Lobes in the $\phi=0$ plane on a log scale (seed Fig. 4.8); zero-count bins not shown")
+    fig.suptitle(r"Lobes in the $\phi=0$ plane on a log scale (the master's report's Fig. 4.8); zero-count bins not shown")
     fig.tight_layout()
     _save(fig, outdir, "profiles", paths)
 
@@ -226,13 +225,12 @@ def _pmap(ax, ctx, arr, label, cmap="viridis", robust=True, log=False, diverging
 
 
 def fig_params(ctx, outdir, paths, variant="fixed"):
-    """Seed Fig. 4.9: parameter maps with their least-squares uncertainty maps."""
+    """The master's report's Fig. 4.9: parameter maps with their least-squares uncertainty maps."""
     import matplotlib.pyplot as plt
 
-    ds = ctx.ds
-    for model in ("sg", "de"):
-        key = f"{model}_{variant}"
-        if not ctx.has(key):
+    ff = ctx.fits
+    for model in LABEL:
+        if not ctx.has(model, variant):
             continue
         if model == "sg":
             panels = [("log_mu", r"$\log\mu$ (ln mfp$^{-2}$sr$^{-1}$)", False), ("lambda", r"$\lambda$", True),
@@ -244,11 +242,11 @@ def fig_params(ctx, outdir, paths, variant="fixed"):
         n = len(panels)
         fig, axes = plt.subplots(2, n, figsize=(3.3 * n, 9))
         for c, (name, label, log) in enumerate(panels):
-            v = ds[f"{key}_{name}"].values
-            arrows = ds[f"{key}_theta_p"].values if name == "theta_p" else None
+            v = ff.param(model, variant, name)
+            arrows = ff.param(model, variant, "theta_p") if name == "theta_p" else None
             _pmap(axes[0, c], ctx, v, label, log=log, arrows=arrows)
             axes[0, c].set_title(f"{model.upper()} {name}", fontsize=9)
-            ev = ds[f"{key}_{name}_err"].values
+            ev = ff.param(model, variant, name, "err")
             if name == "theta_p" and variant == "fixed":
                 axes[1, c].set_axis_off()
                 axes[1, c].text(0.5, 0.5, "fixed axis\n(no fit error)", ha="center", transform=axes[1, c].transAxes)
@@ -258,18 +256,16 @@ def fig_params(ctx, outdir, paths, variant="fixed"):
         fig.suptitle(f"{model.upper()} parameters ({variant} axis), least squares; top: values, bottom: errors "
                      "(colour range 2-98 %)")
         fig.tight_layout()
-        _save(fig, outdir, f"params_{key}", paths)
+        _save(fig, outdir, f"params_{fit_key(model, variant)}", paths)
 
 
 def fig_chi2(ctx, outdir, paths, variant="fixed"):
     """Reduced chi^2 of SG and DE, and their ratio (where each model wins)."""
     import matplotlib.pyplot as plt
 
-    ds = ctx.ds
-    a, b = f"sg_{variant}", f"de_{variant}"
-    if not (ctx.has(a) and ctx.has(b)):
+    if not (ctx.has("sg", variant) and ctx.has("de", variant)):
         return
-    ca, cb = ds[f"{a}_chi2_red"].values, ds[f"{b}_chi2_red"].values
+    ca, cb = (ctx.fits.quantity(m, variant, "chi2_red") for m in ("sg", "de"))
     fig, axes = plt.subplots(1, 3, figsize=(12, 6))
     _pmap(axes[0], ctx, ca, r"$\chi^2_\nu$ SG", log=True, robust=False, cmap="magma")
     _pmap(axes[1], ctx, cb, r"$\chi^2_\nu$ DE", log=True, robust=False, cmap="magma")
@@ -296,18 +292,18 @@ def _sample_grid(ctx, arr, omega):
 
 
 def fig_flatten(ctx, b, outdir, paths):
-    """Seed Fig. 4.6: the lobe in the meridional plane and across it (flattening)."""
+    """The master's report's Fig. 4.6: the lobe in the meridional plane and across it (flattening)."""
     import matplotlib.pyplot as plt
 
     i, j = b
     L = ctx.sim.radiance[i, j]
-    key = "sg_fixed" if ctx.has("sg_fixed") else "sg_free"
-    if not ctx.has(key):
+    variant = "fixed" if ctx.has("sg", "fixed") else "free"
+    if not ctx.has("sg", variant):
         return
-    spec, x, tp = ctx.params(key, i, j)
+    x, _ = ctx.fits.fitted_vector("sg", variant, i, j)
     if not np.all(np.isfinite(x)):
         return
-    # cut through the data's own peak direction (the DE seed axis), not a fitted axis
+    # cut through the data's own peak direction (the DE starting axis), not a fitted axis
     th, v = ctx.plane(L)
     tp = float(th[np.argmax(v)])
     p = np.array([np.sin(tp), 0.0, np.cos(tp)])
@@ -315,17 +311,17 @@ def fig_flatten(ctx, b, outdir, paths):
     e2 = np.array([0.0, 1.0, 0.0])  # perpendicular to the meridional plane
     a = np.linspace(-np.pi, np.pi, 721)
     fig, axes = plt.subplots(1, 3, figsize=(14, 4.8))
-    models = [(k, lab, c) for k, lab, c in ((key, "SG", ORANGE), (key.replace("sg", "de"), "DE", GREEN)) if ctx.has(k)]
+    models = _models(ctx, variant)
     for col, (e, name) in enumerate(((e1, r"meridional plane ($\phi=0$, XZ)"), (e2, r"transverse plane (through $p$, $\perp\ \phi=0$)"))):
         om = np.cos(a)[:, None] * p + np.sin(a)[:, None] * e
         v = _sample_grid(ctx, L, om)
         ax = axes[col]
         ax.plot(v * np.sin(a), v * np.cos(a), color=BLUE, label="simulation (bin values)")
-        for k, lab, c in models:
-            m = ctx.model_grid(k, i, j)
+        for model, lab, c in models:
+            m = ctx.model_grid(model, variant, i, j)
             if m is not None:
                 mv = _sample_grid(ctx, m, om)
-                ax.plot(mv * np.sin(a), mv * np.cos(a), color=c, ls="--", label=f"{lab} ({k.split('_')[1]} axis)")
+                ax.plot(mv * np.sin(a), mv * np.cos(a), color=c, ls="--", label=f"{lab} ({variant} axis)")
         ax.set_xlim(np.array([-1, 1]) * max(np.max(np.abs(v * np.sin(a))), 1e-300) * 1.1)
         ax.set_aspect("equal")
         ax.set_title(name, fontsize=10)
@@ -334,8 +330,8 @@ def fig_flatten(ctx, b, outdir, paths):
         ax.grid(alpha=0.3)
         axes[2].plot(np.degrees(a), v, color=BLUE if col == 0 else "navy", ls="-" if col == 0 else "-.",
                      label=f"simulation, {'meridional' if col == 0 else 'transverse'}")
-    for k, lab, c in models:
-        m = ctx.model_grid(k, i, j)
+    for model, lab, c in models:
+        m = ctx.model_grid(model, variant, i, j)
         if m is not None:
             axes[2].plot(np.degrees(a), _sample_grid(ctx, m, np.cos(a)[:, None] * p + np.sin(a)[:, None] * e1),
                          color=c, ls="--", label=f"{lab}, meridional")
@@ -346,57 +342,60 @@ def fig_flatten(ctx, b, outdir, paths):
     axes[2].legend(fontsize=7)
     axes[2].grid(alpha=0.3)
     axes[2].set_title("wider in the meridional plane = flattened lobe", fontsize=10)
-    fig.suptitle(rf"Lobe at $\rho$ = {ctx.sim.rho[i]:.3f}, z = {ctx.sim.z[j]:.3f} mfp (seed Fig. 4.6), "
+    fig.suptitle(rf"Lobe at $\rho$ = {ctx.sim.rho[i]:.3f}, z = {ctx.sim.z[j]:.3f} mfp (the master's report's Fig. 4.6), "
                  rf"cut through the peak direction $\theta$ = {tp:.2f} rad")
     fig.tight_layout()
     _save(fig, outdir, "flattening", paths)
 
 
-def fig_corner(ctx, b, outdir, paths, n_sub, seed=0):
-    """Corner plot of the DE (fixed axis) posterior in one bin (MCMC rerun with samples kept)."""
+def fig_corner(ctx, b, outdir, paths):
+    """Corner plot of the DE (fixed axis) posterior in one bin: the chain of ``scatterlib fit``
+    for that bin, run again with its samples kept (:func:`scatterlib.lobes.pipeline.refit_bin`)."""
+    import dataclasses
+
     import corner
     import matplotlib.pyplot as plt
 
-    from . import lsq
-    from . import mcmc as MC
-    from .data import prepare
-    from .estimate import start
+    from .pipeline import refit_bin
 
     i, j = b
-    key = "de_fixed" if ctx.has("de_fixed") else ("sg_fixed" if ctx.has("sg_fixed") else None)
-    if key is None:
+    model = "de" if ctx.has("de", "fixed") else ("sg" if ctx.has("sg", "fixed") else None)
+    if model is None:
         return
-    spec = F.ModelSpec(*key.split("_"))
-    data = prepare(ctx.sim.radiance[i, j], ctx.sim.radiance_err[i, j], ctx.grid)
-    if data.n_nonzero < 10:
+    settings = dataclasses.replace(ctx.settings, models=(model,), variants=("fixed",), mcmc_variants=("fixed",))
+    res = refit_bin(ctx.sim, settings, i, j, keep_samples=True)
+    fit = res.fits.get((model, "fixed"))
+    if fit is None or fit.mcmc is None or fit.mcmc.samples is None:
         return
-    E = None if ctx.sim.irradiance is None else tuple(ctx.sim.irradiance[i, j])
-    tp, x0 = start(spec, data, ctx.grid, E)
-    r = lsq.fit(spec, data, ctx.grid, x0, theta_p=tp)
-    res = MC.run(spec, data, ctx.grid, r, np.random.SeedSequence([seed, i, j, 99]), keep_samples=True)
-    s = res.samples.copy()
-    s[:, 0] += np.log(data.scale)
+    r, mc = fit.lsq, fit.mcmc
+    spec = r.spec
+    s = mc.samples.copy()
+    s[:, 0] += res.log_scale
     xl = r.x.copy()
-    xl[0] += np.log(data.scale)
+    xl[0] += res.log_scale
     labels = [{"log_m": r"$\log M$", "kappa": r"$\kappa$", "gamma": r"$\gamma$", "log_mu": r"$\log\mu$",
                "log_lambda": r"$\log\lambda$"}[n] for n in spec.param_names]
     fig = corner.corner(s, labels=labels, truths=xl, truth_color=ORANGE, quantiles=[0.16, 0.5, 0.84],
                         show_titles=True, title_fmt=".4f")
     fig.suptitle(rf"{spec.model.upper()} posterior ({spec.variant} axis) at $\rho$ = {ctx.sim.rho[i]:.2f}, "
                  rf"z = {ctx.sim.z[j]:.2f} mfp; orange: least squares; "
-                 rf"$\tau_{{max}}$ = {np.max(res.tau):.0f}, {res.steps} steps, acc. {res.acceptance:.2f}",
+                 rf"$\tau_{{max}}$ = {np.max(mc.tau):.0f}, {mc.steps} steps, acc. {mc.acceptance:.2f}",
                  y=1.03, fontsize=9)
-    _save(fig, outdir, f"corner_{key}", paths)
+    _save(fig, outdir, f"corner_{fit_key(model, 'fixed')}", paths)
     plt.close("all")
 
 
-def make_figures(sim_path, fit_path, outdir, n_sub=3, seed=0):
-    """Write every figure to ``outdir``; returns the list of paths."""
+def make_figures(sim_path, fit_path, outdir):
+    """Write every figure of the fits in ``fit_path`` (of ``sim_path``) to ``outdir``.
+
+    Returns:
+        The paths written (PNG and PDF of each figure).
+    """
     pyplot()  # headless backend before any figure
     os.makedirs(outdir, exist_ok=True)
-    ctx = _Ctx(sim_path, fit_path, n_sub)
+    ctx = _Ctx(sim_path, fit_path)
     fb = figure_bins(ctx.sim.rho, ctx.sim.z)
-    ok = np.argwhere(ctx.ds["fitted"].values > 0)
+    ok = np.argwhere(ctx.fits.bin("fitted") > 0)
     if ok.size == 0:
         return []
 
@@ -408,11 +407,11 @@ def make_figures(sim_path, fit_path, outdir, n_sub=3, seed=0):
     fb.profiles = [nearest_fitted(b) for b in fb.profiles]
     paths = []
     for variant in ("fixed", "free"):
-        if ctx.has(f"sg_{variant}") or ctx.has(f"de_{variant}"):
+        if ctx.has("sg", variant) or ctx.has("de", variant):
             fig_lobes(ctx, fb.lobes, outdir, paths, variant)
             fig_params(ctx, outdir, paths, variant)
             fig_chi2(ctx, outdir, paths, variant)
     fig_profiles(ctx, fb.profiles, outdir, paths)
     fig_flatten(ctx, fb.flatten, outdir, paths)
-    fig_corner(ctx, fb.corner, outdir, paths, n_sub, seed)
+    fig_corner(ctx, fb.corner, outdir, paths)
     return paths

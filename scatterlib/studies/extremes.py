@@ -1,4 +1,4 @@
-"""Extreme-case study (issue 7): stability of the tracer and the fits at the edges.
+"""Extreme-case study: stability of the tracer and the fits at the edges.
 
 For each simulation file of the extreme grid (g near +-1, albedo 0 ... 1) one row: whether
 every tally is finite, the escaped weight and the diffusion estimate of the cut-off bias,
@@ -48,17 +48,14 @@ def source_bins(result) -> dict[str, float]:
 
 def fit_summary(fit_path: str) -> dict[str, object]:
     """Non-finite values (must be 0) and fitted/flagged bin counts per model of a fit file."""
-    import h5py
+    from scatterlib.lobes.fitfile import FitFile, fit_key
 
-    out: dict[str, object] = {"fit_nonfinite_values": 0}
-    with h5py.File(fit_path, "r") as f:
-        for name, ds in f.items():
-            if ds.dtype.kind == "f":
-                out["fit_nonfinite_values"] += int(np.count_nonzero(~np.isfinite(ds[()])))
-            if name.endswith("_status"):
-                v = ds[()]
-                out[f"{name[:-7]}_clean"] = int(np.count_nonzero(v == 0))
-                out[f"{name[:-7]}_flagged"] = int(np.count_nonzero(v != 0))
+    ff = FitFile.open(fit_path)
+    out: dict[str, object] = {"fit_nonfinite_values": ff.nonfinite_values()}
+    for model, variant in sorted(ff.fits(), key=lambda fit: fit_key(*fit)):  # columns by name
+        status = ff.quantity(model, variant, "status")
+        out[f"{fit_key(model, variant)}_clean"] = int(np.count_nonzero(status == 0))
+        out[f"{fit_key(model, variant)}_flagged"] = int(np.count_nonzero(status != 0))
     return out
 
 

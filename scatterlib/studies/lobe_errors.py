@@ -1,48 +1,47 @@
-"""Statistical uncertainty of fitted lobe parameters against photon count (issue 7).
+"""Statistical uncertainty of fitted lobe parameters against photon count.
 
 From fit files of the same (g, albedo) traced with different photon counts: the
-least-squares standard error (``<model>_<variant>_<param>_err``) and, where MCMC ran, the
-half-width of the 68 % interval ((p84 - p16) / 2) of each parameter in chosen bins, against
-photons. A 1/sqrt(N) estimator halves its error for 4x the photons: the figure draws that
-slope through the largest run.
+least-squares standard error of each fitted parameter and, where MCMC ran, the half-width
+of the 68 % interval ((p84 - p16) / 2), in chosen bins, against photons. A 1/sqrt(N)
+estimator halves its error for 4x the photons: the figure draws that slope through the
+largest run.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
+from scatterlib.lobes.fitfile import MODELS, FitFile, shape_params
 from scatterlib.plotting import pyplot, save_figure
-
-PARAMS = {"sg": ("log_mu", "log_lambda"), "de": ("log_m", "kappa", "gamma")}
 
 
 def collect(fit_paths: list[str], bins: list[tuple[int, int]], variant: str = "fixed"):
-    """Rows of (photons, model, param, bin, value, lsq_err, mcmc_halfwidth, status)."""
-    import xarray as xr
+    """Rows of (photons, model, param, bin, value, lsq_err, mcmc_halfwidth, status).
 
+    Raises:
+        ScatterlibError: a file is no readable fit file.
+        IndexError: a bin lies outside a file's grid.
+    """
     rows = []
     for path in fit_paths:
-        with xr.open_dataset(path, engine="h5netcdf") as ds:
-            n = int(ds.attrs["source_photons"])
-            for model, params in PARAMS.items():
-                key = f"{model}_{variant}"
-                if f"{key}_status" not in ds:
-                    continue
-                for (i, j) in bins:
-                    status = int(ds[f"{key}_status"].values[i, j])
-                    for p in params:
-                        v = float(ds[f"{key}_{p}"].values[i, j])
-                        e = float(ds[f"{key}_{p}_err"].values[i, j])
-                        hw = float("nan")
-                        if f"{key}_{p}_mcmc_p84" in ds:
-                            hi = float(ds[f"{key}_{p}_mcmc_p84"].values[i, j])
-                            lo = float(ds[f"{key}_{p}_mcmc_p16"].values[i, j])
-                            hw = 0.5 * (hi - lo)
-                        rows.append({"photons": n, "model": model, "param": p,
-                                     "rho": float(ds["rho"].values[i]),
-                                     "z": float(ds["z"].values[j]), "i_rho": i, "i_z": j,
-                                     "value": v, "lsq_err": e, "mcmc_halfwidth": hw,
-                                     "status": status})
+        ff = FitFile.open(path)
+        n = int(ff.source("photons"))
+        for model in MODELS:
+            if not ff.has(model, variant):
+                continue
+            status = ff.quantity(model, variant, "status")
+            for (i, j) in bins:
+                for p in shape_params(model):
+                    hw = float("nan")
+                    if ff.has_param(model, variant, p, "mcmc_p84"):
+                        hi = float(ff.param(model, variant, p, "mcmc_p84")[i, j])
+                        lo = float(ff.param(model, variant, p, "mcmc_p16")[i, j])
+                        hw = 0.5 * (hi - lo)
+                    rows.append({"photons": n, "model": model, "param": p,
+                                 "rho": float(ff.rho[i]), "z": float(ff.z[j]), "i_rho": i, "i_z": j,
+                                 "value": float(ff.param(model, variant, p)[i, j]),
+                                 "lsq_err": float(ff.param(model, variant, p, "err")[i, j]),
+                                 "mcmc_halfwidth": hw, "status": int(status[i, j])})
     return rows
 
 
@@ -50,14 +49,14 @@ def plot(rows: list[dict], path_stem: str) -> list[str]:
     plt = pyplot()
 
     bins = sorted({(r["i_rho"], r["i_z"]) for r in rows})
-    models = [m for m in PARAMS if any(r["model"] == m for r in rows)]
+    models = [m for m in MODELS if any(r["model"] == m for r in rows)]
     fig, axes = plt.subplots(len(models), len(bins), figsize=(5.2 * len(bins), 3.8 * len(models)),
                              squeeze=False)
     for mi, model in enumerate(models):
         for bi, b in enumerate(bins):
             ax = axes[mi][bi]
             rs = [r for r in rows if r["model"] == model and (r["i_rho"], r["i_z"]) == b]
-            for k, p in enumerate(PARAMS[model]):
+            for k, p in enumerate(shape_params(model)):
                 pts = sorted((r for r in rs if r["param"] == p), key=lambda r: r["photons"])
                 n = np.array([r["photons"] for r in pts], float)
                 e = np.array([r["lsq_err"] for r in pts])
