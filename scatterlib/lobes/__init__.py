@@ -5,12 +5,12 @@ Submodules
 models     formulas in log space (one small function each) and sphere integrals
 data       angular grid, bin-averaging sub-samples, mirror folding, noise floor
 forward    bin-averaged models with analytic Jacobians, vectorised over walkers
-estimate   the seed report's starting estimates
+estimate   the master's report's starting estimates
 lsq        weighted least squares (scipy.optimize.least_squares) per bin
 mcmc       emcee posteriors per bin (kernels: the fused numba likelihood)
-pipeline   read a pencil simulation, fit every bin, assemble (rho, z) maps
-fitfile    write the xarray-openable output file atomically
-figures    the seed report's figures 4.5-4.10 and diagnostics
+pipeline   read a pencil simulation, fit every bin (a BinResult each), assemble (rho, z) maps
+fitfile    the fit file's layout (every variable name), its atomic writer and its reader FitFile
+figures    the master's report's figures 4.5-4.10 and diagnostics
 synthetic  synthetic lobes with simulation-like noise (tests, benchmarks)
 
 See docs/lobes.md.

@@ -1,10 +1,10 @@
-"""The seed report's starting estimates (section 4.2), per spatial bin.
+"""The master's report's starting estimates (its section 4.2), per spatial bin.
 
 Spherical Gaussian: p = E/|E| (the vector irradiance of the *scattered* light),
 then log mu and lambda from a weighted linear regression of log L on
 t = 1 - p.omega (log G = log mu - lambda t).
 
-Double exponential (seed steps 1-4):
+Double exponential (the report's steps 1-4):
 1. p and M from the peak bin (theta_p negative when the peak lies at phi ~ pi).
 2. gamma = 2 log[(log L(w2) - log L(w1)) / (log L(w1) - log M)], p.w1 = 3/4, p.w2 = 0
    (log L at those cosines: weighted mean over the bins with counts nearest in t).
@@ -15,7 +15,7 @@ kappa = -beta gamma, which has the same residuals (so the same estimate) and
 survives gamma = 0.
 
 The regressions are weighted by the log-space inverse variance (L/sigma)^2 of
-each bin with counts (the seed's were unweighted; with Monte-Carlo noise the
+each bin with counts (the report's were unweighted; with Monte-Carlo noise the
 unweighted version is dominated by bins holding one or two photons).
 All inputs are the *scaled, folded* data of :func:`scatterlib.lobes.data.prepare`.
 """
@@ -57,7 +57,7 @@ def _weights(data):
 
 
 def sg_start(data: LobeData, grid: AngularGrid, irradiance=None):
-    """Seed SG estimate: (theta_p, x = [log_mu, log_lambda]) in scaled units."""
+    """The report's SG estimate: (theta_p, x = [log_mu, log_lambda]) in scaled units."""
     e = irradiance if irradiance is not None else irradiance_from_data(data, grid)
     theta_p = axis_from_irradiance(*e)
     t = M.one_minus_cos(grid.omega_folded, theta_p)
@@ -94,9 +94,9 @@ def _log_l_near(t, target, logd, w, pos):
 
 
 def de_start(data: LobeData, grid: AngularGrid):
-    """Seed DE estimate: (theta_p, x = [log_m, kappa, gamma]) in scaled units.
+    """The report's DE estimate: (theta_p, x = [log_m, kappa, gamma]) in scaled units.
 
-    Also returns the seed parameters (log a, beta, gamma) in scaled units.
+    Also returns the report's parameters (log a, beta, gamma) in scaled units.
     """
     om = grid.omega_folded
     d = np.where(data.used, data.d, -np.inf)

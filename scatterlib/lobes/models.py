@@ -8,11 +8,11 @@ Everything is expressed through ``t = 1 - p.omega``, computed without
 cancellation as ``|p - omega|^2 / 2`` (``t`` is tiny exactly where sharp lobes
 need it accurate), and ``s = sqrt(t)``.
 
-Spherical Gaussian (physics.md section 7)::
+Spherical Gaussian (docs/physics.md, section "Lobe models")::
 
     log G = log mu - lambda * t
 
-Double exponential, the seed report's form::
+Double exponential, the master's report's form::
 
     log L = log a + beta * exp(gamma * s)
 
@@ -22,7 +22,8 @@ M the peak radiance and kappa the slope of -log L in s at the peak::
 
     log L = log M - kappa * s * exprel(gamma * s),  exprel(x) = (e^x - 1)/x
 
-    beta = -kappa / gamma,  log a = log M - beta   (seed parameters)
+    beta = -kappa / gamma,  log a = log M - beta   (the report's parameters; "seed" in
+                                                    names such as de_log_seed)
 
 All functions broadcast over their arguments (directions, bins, walkers).
 """
@@ -140,7 +141,7 @@ def de_log(s, log_m, kappa, gamma):
 
 
 def de_log_seed(s, log_a, beta, gamma):
-    """The seed report's form, log L = log a + beta * exp(gamma s) (for reference and tests)."""
+    """The master's report's form, log L = log a + beta * exp(gamma s) (for reference and tests)."""
     return log_a + beta * np.exp(gamma * s)
 
 
