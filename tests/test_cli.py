@@ -40,6 +40,23 @@ def test_bad_input_one_line_error(tmp_path, capsys, extra, word):
     assert os.listdir(tmp_path) == []
 
 
+@pytest.mark.parametrize(
+    "argv,line",
+    [
+        (["frobnicate"], "scatterlib: error: argument COMMAND: invalid choice: 'frobnicate'"),
+        (["simulate", "--g"], "scatterlib: error: simulate: argument --g: expected one argument"),
+        (["study", "nope"], "scatterlib: error: study: argument STUDY: invalid choice: 'nope'"),
+    ],
+)
+def test_parser_error_names_the_program_once(capsys, argv, line):
+    """argparse errors: one line, `scatterlib: error:` once, then the command that refused."""
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert err.startswith(line), err
+    assert err.count("scatterlib") == 1, err
+    assert len(err.strip().splitlines()) == 1, err
+
+
 def test_unwritable_output(tmp_path, capsys):
     ro = tmp_path / "ro"
     ro.mkdir()

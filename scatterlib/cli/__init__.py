@@ -29,10 +29,15 @@ COMMANDS = [
 
 
 class OneLineParser(argparse.ArgumentParser):
-    """ArgumentParser whose errors are one line, without the usage block."""
+    """ArgumentParser whose errors are one line, without the usage block.
+
+    The message names the command (``simulate: argument --g: ...``) but not the program:
+    :func:`main` already prints ``scatterlib: error:`` in front of it.
+    """
 
     def error(self, message):  # noqa: D401 - argparse API
-        raise ScatterlibError(f"{self.prog}: {message}")
+        command = self.prog.removeprefix("scatterlib").strip()
+        raise ScatterlibError(f"{command}: {message}" if command else message)
 
 
 def build_parser() -> argparse.ArgumentParser:
