@@ -6,7 +6,9 @@
 #   snakemake --report results/report.html    # one self-contained HTML report
 #   snakemake --workflow-profile profiles/slurm   # same workflow on a SLURM cluster
 #
-# Every rule is one `scatterlib` command; see docs/workflow.md and config/README.md.
+# This file is the table of contents. Every rule is one `scatterlib` command; the rule files,
+# the results layout (workflow/layout.py) and the config are described in docs/workflow.md
+# and config/README.md.
 
 from snakemake.utils import min_version
 
@@ -19,7 +21,7 @@ configfile: "config/config.yaml"
 report: "workflow/report/workflow.rst"
 
 
-# Config validation (stops before any job), sweep points, file names.
+# Config validation and reading, results layout, the `simulate` command line, targets.
 include: "workflow/rules/common.smk"
 # Chunked tracing, merging of chunks, `scatterlib inspect` of every merged file.
 include: "workflow/rules/simulate.smk"
@@ -29,19 +31,8 @@ include: "workflow/rules/fit.smk"
 include: "workflow/rules/validate.smk"
 # Sweep-wide summary tables and figures.
 include: "workflow/rules/summarize.smk"
-# Error against run time, lobe-parameter uncertainty, extreme-case suite.
+# Studies: error against run time, lobe-parameter uncertainty, extreme-case suite.
 include: "workflow/rules/studies.smk"
-
-
-wildcard_constraints:
-    scene="pencil|point",
-    g=r"-?[0-9.]+(e-?[0-9]+)?",
-    albedo=r"[0-9.]+(e-?[0-9]+)?",
-    chunk=r"[0-9]+",
-    backend="numba|opencl",
-    estimator="collision|track-length",
-    weighting="implicit|analog",
-    photons=r"[0-9]+",
 
 
 rule all:

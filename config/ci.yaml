@@ -30,14 +30,16 @@ fit:
     - {g: 0.9, albedo: 0.5}
   mcmc_args: ["--mcmc", "list", "--mcmc-bin", "2,7", "--mcmc-variants", "fixed"]
 
-# Issue 7 studies, reduced: two photon counts, implicit weighting only; the extreme grid's
+# The studies, reduced: two photon counts, implicit weighting only; the extreme grid's
 # corners. Both backends, so the OpenCL path runs in CI too.
 convergence:
   photons: [10_000, 30_000]
   weightings: [implicit]
-  lobes:
-    photons: [20_000, 80_000]
-    bins: ["0,5", "4,12"]
+
+# Bins of the coarser CI grid above.
+lobe_errors:
+  photons: [20_000, 80_000]
+  bins: ["0,5", "4,12"]
 
 extremes:
   g: [-0.999, 0.999]

@@ -37,7 +37,7 @@ point:
   enabled: true
   # The validation figures' anisotropies.
   g: [0.0, 0.5, 0.9]
-  # The validation figures' albedos (the seed report's Figure 4.2).
+  # The validation figures' albedos (those of Figure 4.2 of the master's report).
   albedo: [0.1, 0.5, 0.9, 0.99]
   photons: 1_000_000
   chunks: 2
@@ -62,7 +62,7 @@ fit:
   # default bins takes ~8 CPU minutes per point, so the default sweep fits by least squares
   # only (with Jacobian uncertainties) everywhere except at `mcmc_points`.
   args: ["--mcmc", "none"]
-  # Points (g, albedo) fitted with `mcmc_args` instead of `args`: the seed report's case.
+  # Points (g, albedo) fitted with `mcmc_args` instead of `args`: the master's report's case.
   mcmc_points:
     - {g: 0.9, albedo: 0.5}
   # Arguments at `mcmc_points`; [] = scatterlib fit's default emcee (coarse sub-grid + figure bins).
@@ -78,10 +78,10 @@ summarize:
   enabled: true
   args: []
 
-# Error against run time (issue 7): every backend x fluence estimator x weighting x photon
-# count, for the point scene (against the exact fluence of transport theory) and the pencil
-# scene (against the exact absorption moments). Figures and the figure-of-merit table go to
-# results/convergence/study/.
+# Error against run time: every backend x fluence estimator x weighting x photon count, for
+# the point scene (against the exact fluence of transport theory) and the pencil scene (against
+# the exact absorption moments). Runs in results/convergence/{scene}/, figure and
+# figure-of-merit table in results/convergence/study/.
 convergence:
   enabled: true
   # The two reference problems (g, albedo); the point scene needs g with a converged exact
@@ -93,16 +93,21 @@ convergence:
   backends: [numba, opencl]
   estimators: [collision, track-length]
   weightings: [implicit, analog]
-  # Lobe-parameter uncertainty against photons: one pencil point, several photon counts, fits
-  # (least squares everywhere, emcee in the listed bins "rho_index,z_index").
-  lobes:
-    g: 0.9
-    albedo: 0.5
-    photons: [100_000, 400_000, 1_600_000]
-    bins: ["0,15", "10,30"]
 
-# Extreme-case suite (issue 7): both scenes at each (g, albedo), each backend; lobe fits of the
-# pencil runs of the first backend. Results in results/extremes/study/.
+# Lobe-parameter uncertainty against photons: one pencil point traced at several photon counts
+# (with the `simulate:` options and the grid of `pencil:`, so the bins are the sweep's), fitted
+# by least squares everywhere and by emcee in the listed bins "rho_index,z_index". Runs and fits
+# in results/lobe_errors/, figure and table in results/lobe_errors/study/.
+lobe_errors:
+  enabled: true
+  g: 0.9
+  albedo: 0.5
+  photons: [100_000, 400_000, 1_600_000]
+  bins: ["0,15", "10,30"]
+
+# Extreme-case suite: both scenes at each (g, albedo), each backend; lobe fits of the pencil
+# runs of the first backend. Runs in results/extremes/{scene}/, table and figure in
+# results/extremes/study/.
 extremes:
   enabled: true
   g: [-0.999, -0.99, 0.99, 0.999]
@@ -126,6 +131,7 @@ extremes:
 
 # Threads, memory (MB) and wall-time limit (minutes) of each rule's jobs. Locally, threads
 # share the cores given to snakemake; on SLURM they become --cpus-per-task, --mem and --time.
+# The sweep's steps first, then the studies' rules, each with an entry of its own.
 resources:
   simulate: {threads: 1, mem_mb: 2000, runtime: 60}
   merge: {threads: 1, mem_mb: 2000, runtime: 10}
@@ -135,3 +141,9 @@ resources:
   summarize: {threads: 1, mem_mb: 2000, runtime: 10}
   # Timed runs of the convergence study take both cores, so no other job disturbs them.
   convergence: {threads: 2, mem_mb: 2000, runtime: 30}
+  lobe_error_simulate: {threads: 1, mem_mb: 2000, runtime: 60}
+  lobe_error_fit: {threads: 2, mem_mb: 4000, runtime: 60}
+  extremes_simulate: {threads: 1, mem_mb: 2000, runtime: 60}
+  extremes_fit: {threads: 2, mem_mb: 4000, runtime: 60}
+  # The three `scatterlib study` summaries (convergence, lobe errors, extremes).
+  study: {threads: 1, mem_mb: 2000, runtime: 10}

@@ -9,8 +9,10 @@ The real reduced sweep runs in .ci/run (see docs/workflow.md).
 
 from __future__ import annotations
 
+import importlib.util
 import os
 import re
+import shlex
 import stat
 import subprocess
 import sys
@@ -23,6 +25,19 @@ import yaml
 ROOT = Path(__file__).resolve().parents[1]
 DEFAULT = ROOT / "config" / "config.yaml"
 CI = ROOT / "config" / "ci.yaml"
+
+
+def _load_layout():
+    """workflow/layout.py, the workflow's results layout (plain Python)."""
+    spec = importlib.util.spec_from_file_location("scatterlib_workflow_layout",
+                                                  ROOT / "workflow" / "layout.py")
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = module
+    spec.loader.exec_module(module)
+    return module
+
+
+layout = _load_layout()
 
 
 def snakemake(*args, env=None, timeout=120):
@@ -50,22 +65,13 @@ def job_counts(output: str) -> dict[str, int]:
     return counts
 
 
-def load(*paths):
-    """Config as snakemake sees it: later files update earlier ones key by key."""
-    config = {}
-    for path in paths:
-        for key, value in yaml.safe_load(Path(path).read_text()).items():
-            if isinstance(value, dict) and isinstance(config.get(key), dict):
-                config[key] = {**config[key], **value}
-            else:
-                config[key] = value
-    return config
-
-
 def expected_counts(config) -> dict[str, int]:
+    """Jobs of every rule for a config with every scene, step and study enabled."""
     pen, pt = config["pencil"], config["point"]
     n_pen = len(pen["g"]) * len(pen["albedo"])
     n_pt = len(pt["g"]) * len(pt["albedo"])
+    cv, lo, ex = config["convergence"], config["lobe_errors"], config["extremes"]
+    n_ex = len(ex["g"]) * len(ex["albedo"])
     return {
         "simulate_chunk": n_pen * pen["chunks"] + n_pt * pt["chunks"],
         "merge": n_pen + n_pt,
@@ -74,25 +80,90 @@ def expected_counts(config) -> dict[str, int]:
         "validate_pencil": n_pen,
         "validate_point": len(pt["g"]),
         "summarize": 1,
+        # two scenes x every method x every photon count
+        "convergence_simulate": 2 * len(cv["backends"]) * len(cv["estimators"])
+        * len(cv["weightings"]) * len(cv["photons"]),
+        "convergence_study": 1,
+        "lobe_error_simulate": len(lo["photons"]),
+        "lobe_error_fit": len(lo["photons"]),
+        "lobe_error_study": 1,
+        # two scenes x every (g, albedo) x every backend; fits of the first backend's pencil runs
+        "extremes_simulate": 2 * n_ex * len(ex["backends"]),
+        "extremes_fit": n_ex,
+        "extremes_study": 1,
         "all": 1,
     }
 
 
 @pytest.mark.parametrize("configs", [[DEFAULT], [DEFAULT, CI]], ids=["default", "ci"])
 def test_full_dag_resolves(configs):
-    """`snakemake -n` resolves every job of the sweep (forced, so existing results don't matter)."""
+    """`snakemake -n` resolves every job of the sweep and the studies (forced, so existing
+    results don't matter), no more and no fewer than the config asks for."""
     status, out = snakemake("-n", "--forceall", "--configfile", *configs)
     assert status == 0, out
     counts = job_counts(out)
-    expected = expected_counts(load(*configs))
-    # The sweep's rules; the issue-7 studies (workflow/rules/studies.smk) add their own jobs.
-    assert {rule: counts.get(rule) for rule in expected} == expected
-    assert counts["total"] == sum(n for rule, n in counts.items() if rule != "total")
+    expected = expected_counts(layout.read_config(*configs))
+    assert counts == {**expected, "total": sum(expected.values())}
 
 
-def test_default_sweep_covers_the_issue():
-    """The default sweep holds at least the g and albedo values the issue asks for."""
-    config = load(DEFAULT)
+def test_studies_write_to_their_own_folders():
+    """Each study's jobs write below its own folder of the results layout."""
+    status, out = snakemake("-n", "--forceall", "--configfile", DEFAULT, CI)
+    assert status == 0, out
+    folders = {
+        "convergence_simulate": "results/ci/convergence/",
+        "convergence_study": "results/ci/convergence/study/",
+        "lobe_error_simulate": "results/ci/lobe_errors/",
+        "lobe_error_fit": "results/ci/lobe_errors/",
+        "lobe_error_study": "results/ci/lobe_errors/study/",
+        "extremes_simulate": "results/ci/extremes/",
+        "extremes_fit": "results/ci/extremes/",
+        "extremes_study": "results/ci/extremes/study/",
+    }
+    seen = set()
+    for rule, output in re.findall(r"^rule (\w+):\n(?:    .*\n)*?    output: (.*)$", out, re.M):
+        if rule in folders:
+            seen.add(rule)
+            assert all(p.startswith(folders[rule]) for p in output.split(", ")), (rule, output)
+    assert seen == set(folders)
+
+
+def test_simulate_commands_are_quoted(tmp_path):
+    """Every `scatterlib simulate` call splits back into the intended arguments, even with
+    spaces in the output folder and in the scene file's path."""
+    scene = tmp_path / "my scenes" / "a b.yaml"
+    scene.parent.mkdir()
+    scene.write_text("grid: {n_rho: 8}\n")
+    outdir = tmp_path / "out dir"
+    extra = tmp_path / "spaces.yaml"
+    extra.write_text(
+        f"outdir: '{outdir}'\n"
+        f"pencil: {{g: [-0.5], albedo: [0.7], photons: 101, chunks: 2, scene_config: '{scene}',"
+        " set: {grid.n_z: 8, include_uncollided: true}}\n"
+        "point: {g: [0.5], albedo: [0.7], photons: 100, chunks: 1}\n"
+    )
+    status, out = snakemake("-n", "-p", "--forceall", "--configfile", DEFAULT, CI, extra)
+    assert status == 0, out
+    calls = [shlex.split(line.split(": ", 1)[1]) for line in out.splitlines()
+             if line.startswith("Shell command: ") and "scatterlib simulate" in line]
+    assert len(calls) == 2 + 1 + 16 + 2 + 24  # chunks, convergence, lobe errors, extremes
+    for argv in calls:
+        argv = argv[argv.index("scatterlib"):argv.index(">")]
+        assert argv[1] == "simulate"
+        assert Path(argv[argv.index("-o") + 1]).is_relative_to(outdir), argv
+        assert {"--scene", "--photons", "--seed", "--backend", "--threads", "-o"} <= set(argv)
+    chunks = [a for a in calls if "--chunk" in a]
+    pencil = [a for a in chunks if a[a.index("--scene") + 1] == "pencil"]
+    assert len(pencil) == 2
+    for argv in pencil:
+        assert argv[argv.index("--config") + 1] == str(scene)
+        assert "--g=-0.5" in argv and "include_uncollided=true" in argv
+    assert sorted(int(a[a.index("--photons") + 1]) for a in pencil) == [50, 51]
+
+
+def test_default_sweep_covers_the_studied_values():
+    """The default sweep holds at least the g and albedo values the study is about."""
+    config = layout.read_config(DEFAULT)
     assert {0.0, 0.3, 0.6, 0.9} <= set(config["pencil"]["g"])
     assert {0.3, 0.5, 0.9, 0.99} <= set(config["pencil"]["albedo"])
     assert {0.0, 0.5, 0.9} <= set(config["point"]["g"])
@@ -219,8 +290,9 @@ def test_rerun_only_what_changed(tmp_path, fake_cli):
         f"outdir: {outdir}\n"
         "pencil: {g: [0.0, 0.9], albedo: [0.5, 0.9], photons: 100, chunks: 2}\n"
         "point: {g: [0.0, 0.9], albedo: [0.5], photons: 100, chunks: 3}\n"
-        # The issue-7 studies have tests of their own (tests/test_studies.py).
+        # The studies have tests of their own (tests/test_studies.py).
         "convergence: {enabled: false}\n"
+        "lobe_errors: {enabled: false}\n"
         "extremes: {enabled: false}\n"
     )
     small.write_text(base)

@@ -13,6 +13,7 @@ xarray and holds only finite numbers; every figure folder holds PNGs; the report
 
 from __future__ import annotations
 
+import importlib.util
 import os
 import subprocess
 import sys
@@ -27,8 +28,17 @@ RESULTS = os.environ.get("SCATTERLIB_WORKFLOW_RESULTS")
 pytestmark = pytest.mark.skipif(not RESULTS, reason="set SCATTERLIB_WORKFLOW_RESULTS to a workflow outdir")
 
 
-def fmt(x):
-    return format(float(x), ".12g")
+def _load_layout():
+    """workflow/layout.py: the results layout the rules write (one source for both)."""
+    spec = importlib.util.spec_from_file_location("scatterlib_workflow_layout",
+                                                  ROOT / "workflow" / "layout.py")
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = module
+    spec.loader.exec_module(module)
+    return module
+
+
+layout = _load_layout()
 
 
 @pytest.fixture(scope="module")
@@ -43,54 +53,62 @@ def outdir():
 @pytest.fixture(scope="module")
 def config(outdir):
     """The config of the run: config.yaml updated by the config file whose outdir is this one."""
-    cfg = yaml.safe_load((ROOT / "config" / "config.yaml").read_text())
+    default = ROOT / "config" / "config.yaml"
     for extra in sorted((ROOT / "config").glob("*.yaml")):
         over = yaml.safe_load(extra.read_text())
         if (ROOT / over.get("outdir", "results")).resolve() == outdir.resolve():
-            for key, value in over.items():
-                cfg[key] = {**cfg[key], **value} if isinstance(value, dict) else value
-    return cfg
+            return layout.read_config(default, extra)
+    return layout.read_config(default)
+
+
+@pytest.fixture(scope="module")
+def paths(outdir):
+    """The run's results layout, below the absolute outdir."""
+    return layout.Layout(outdir)
 
 
 def points(config, scene):
-    return [(fmt(g), fmt(a)) for g in config[scene]["g"] for a in config[scene]["albedo"]]
+    return layout.points(config, scene)
 
 
-def h5_files(outdir, config):
+def h5_files(paths, config):
     files = []
     for scene in ("pencil", "point"):
         if not config[scene]["enabled"]:
             continue
         for g, a in points(config, scene):
-            d = outdir / scene / f"g{g}_a{a}"
-            files += [d / "sim.h5", *sorted((d / "chunks").glob("chunk*.h5"))]
+            files += [Path(paths.result("chunk", scene=scene, g=g, albedo=a, chunk=k))
+                      for k in range(config[scene]["chunks"])]
+            files.append(Path(paths.result("sim", scene=scene, g=g, albedo=a)))
             if scene == "pencil" and config["fit"]["enabled"]:
-                files.append(d / "fits.h5")
+                files.append(Path(paths.result("fits", g=g, albedo=a)))
     return files
 
 
-def test_expected_files_exist(outdir, config):
-    for path in h5_files(outdir, config):
+def test_expected_files_exist(paths, config):
+    for path in h5_files(paths, config):
         assert path.is_file(), path
     for scene in ("pencil", "point"):
         for g, a in points(config, scene):
-            d = outdir / scene / f"g{g}_a{a}"
-            assert len(list((d / "chunks").glob("chunk*.h5"))) == config[scene]["chunks"], d
-            assert (d / "sim.inspect.txt").stat().st_size > 0
+            chunks = Path(paths.result("chunk", scene=scene, g=g, albedo=a, chunk=0)).parent
+            assert len(list(chunks.glob("chunk*.h5"))) == config[scene]["chunks"], chunks
+            assert Path(paths.result("inspect", scene=scene, g=g, albedo=a)).stat().st_size > 0
             if scene == "pencil":
-                assert list((d / "fit_figures").glob("*.png")), d
-                assert list((d / "validation").glob("*.png")), d
+                for folder in ("fit_figures", "pencil_validation"):
+                    d = Path(paths.result(folder, g=g, albedo=a))
+                    assert list(d.glob("*.png")), d
     for g in sorted({g for g, _ in points(config, "point")}):
-        d = outdir / "point" / "validation" / f"g{g}"
+        d = Path(paths.result("point_validation", g=g))
         assert list(d.glob("*.png")) and (d / "validation_table.csv").is_file(), d
-    assert list((outdir / "summary").glob("*.png"))
-    assert list((outdir / "summary").glob("*.csv"))
+    summary = Path(paths.result("summary"))
+    assert list(summary.glob("*.png"))
+    assert list(summary.glob("*.csv"))
 
 
-def test_merged_files_pass_inspect(outdir, config):
+def test_merged_files_pass_inspect(paths, config):
     for scene in ("pencil", "point"):
         for g, a in points(config, scene):
-            path = outdir / scene / f"g{g}_a{a}" / "sim.h5"
+            path = paths.result("sim", scene=scene, g=g, albedo=a)
             proc = subprocess.run(
                 [sys.executable, "-m", "scatterlib", "inspect", str(path)],
                 capture_output=True, text=True, cwd=ROOT,
@@ -98,10 +116,10 @@ def test_merged_files_pass_inspect(outdir, config):
             assert proc.returncode == 0, proc.stderr
 
 
-def test_hdf5_files_open_and_are_finite(outdir, config):
+def test_hdf5_files_open_and_are_finite(paths, config):
     import xarray as xr
 
-    for path in h5_files(outdir, config):
+    for path in h5_files(paths, config):
         with xr.open_dataset(path, engine="h5netcdf") as ds:
             assert ds.data_vars, path
             for name, var in ds.data_vars.items():
@@ -122,14 +140,17 @@ def test_hdf5_files_open_and_are_finite(outdir, config):
                 assert float(ds.attrs["g"]) == pytest.approx(float(path.parent.name[1:].split("_a")[0]))
 
 
-def test_report_embeds_every_figure(outdir, config):
+def test_report_embeds_every_figure(outdir, paths, config):
     report = outdir / "report.html"
     assert report.is_file(), "build it with snakemake --report"
     html = report.read_text(errors="replace")
-    figures = list(outdir.glob("pencil/*/fit_figures/*.png"))
-    figures += list(outdir.glob("pencil/*/validation/*.png"))
-    figures += list(outdir.glob("point/validation/*/*.png"))
-    figures += list(outdir.glob("summary/*.png"))
+    figures = []
+    for g, a in points(config, "pencil"):
+        for folder in ("fit_figures", "pencil_validation"):
+            figures += Path(paths.result(folder, g=g, albedo=a)).glob("*.png")
+    for g in sorted({g for g, _ in points(config, "point")}):
+        figures += Path(paths.result("point_validation", g=g)).glob("*.png")
+    figures += Path(paths.result("summary")).glob("*.png")
     assert figures
     for fig in figures:
         # Each result is a JSON entry keyed by its path, with its labels and the image embedded.
@@ -138,24 +159,27 @@ def test_report_embeds_every_figure(outdir, config):
     assert html.count("base64,") >= len(figures)
 
 
-def test_study_outputs(outdir, config):
-    """Issue-7 studies: figure-of-merit table, lobe-error table, extreme-case table, figures."""
+def test_study_outputs(paths, config):
+    """The studies: figure-of-merit table, lobe-error table, extreme-case table, figures."""
     import csv
 
     if config["convergence"]["enabled"]:
-        rows = list(csv.DictReader(open(outdir / "convergence" / "study" / "figure_of_merit.csv")))
+        rows = list(csv.DictReader(open(paths.result("convergence_table"))))
         methods = {(r["scene"], r["backend"], r["estimator"], r["weighting"]) for r in rows}
         cv = config["convergence"]
         assert len(methods) == 2 * len(cv["backends"]) * len(cv["estimators"]) * len(cv["weightings"])
         assert all(float(r["fom_median"]) > 0 for r in rows)
-        assert (outdir / "convergence" / "study" / "convergence.png").stat().st_size > 10_000
-        assert (outdir / "convergence" / "lobe_errors" / "lobe_errors.png").is_file()
+        assert Path(paths.result("convergence_figure")).stat().st_size > 10_000
+    if config["lobe_errors"]["enabled"]:
+        rows = list(csv.DictReader(open(paths.result("lobe_error_table"))))
+        assert {int(r["photons"]) for r in rows} == set(config["lobe_errors"]["photons"])
+        assert Path(paths.result("lobe_error_figure")).is_file()
     if config["extremes"]["enabled"]:
-        rows = list(csv.DictReader(open(outdir / "extremes" / "study" / "extremes.csv")))
+        rows = list(csv.DictReader(open(paths.result("extremes_table"))))
         ex = config["extremes"]
         assert len(rows) == 2 * len(ex["g"]) * len(ex["albedo"]) * len(ex["backends"])
         assert all(r["all_finite"] == "True" for r in rows)
         assert all(r.get("fit_nonfinite_values", "0") in ("", "0") for r in rows)
         checked = [float(r["max_abs_moment_z"]) for r in rows if r["moments_checked"] == "True"]
         assert checked and max(checked) < 4.5  # 4 sigma per moment, fixed seed
-        assert (outdir / "extremes" / "study" / "extremes.png").is_file()
+        assert Path(paths.result("extremes_figure")).is_file()

@@ -1,10 +1,35 @@
-# Helpers for the included rule files (config validation, sweep points, file names).
-# No science here: only bookkeeping of which scatterlib command runs on which files.
+# Bookkeeping of the other rule files (no science). The config, validated, then read here and
+# only here; the sweep's points; the results layout (workflow/layout.py); the one way of writing
+# a `scatterlib simulate` command line; the targets of `rule all`.
 
+import importlib.util
 import shlex
+import sys
+from pathlib import Path
 
 from snakemake.exceptions import WorkflowError
 from snakemake.utils import validate
+
+
+def _load_layout():
+    """workflow/layout.py as a module (plain Python, shared with the tests)."""
+    path = Path(workflow.basedir) / "workflow" / "layout.py"
+    spec = importlib.util.spec_from_file_location("scatterlib_workflow_layout", path)
+    loaded = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = loaded
+    spec.loader.exec_module(loaded)
+    return loaded
+
+
+layout = _load_layout()
+fmt = layout.fmt
+
+
+wildcard_constraints:
+    **layout.FIELDS,
+
+
+# ---- configuration: validated before any job, then read into the names below ----
 
 
 def _validate_config(config):
@@ -38,185 +63,264 @@ def _validate_config(config):
 
 _validate_config(config)
 
-OUT = config["outdir"].rstrip("/")
-SCENES = [s for s in ("pencil", "point") if config[s]["enabled"]]
+PATHS = layout.Layout(config["outdir"])
+SEED = config["seed"]
+BACKEND = config["backend"]
+SWEEP = {scene: config[scene] for scene in ("pencil", "point")}
+SCENES = [scene for scene in ("pencil", "point") if SWEEP[scene]["enabled"]]
+SIMULATE = config["simulate"]
+FIT = config["fit"]
+VALIDATE = config["validate"]
+SUMMARIZE = config["summarize"]
+CONVERGENCE = config["convergence"]
+LOBE_ERRORS = config["lobe_errors"]
+EXTREMES = config["extremes"]
+RESOURCES = config["resources"]
 
 
-def fmt(x):
-    """Canonical text of a parameter value in paths and on the command line (0.3 -> '0.3')."""
-    return format(float(x), ".12g")
+def res(step, key):
+    """Resource `key` (threads, mem_mb, runtime) of a step, from `resources.<step>`."""
+    return RESOURCES[step][key]
+
+
+def extra_args(section):
+    """The `args` of a config section (VALIDATE, SUMMARIZE), quoted for the shell."""
+    return shlex.join(section.get("args", []))
+
+
+# ---- the sweep's points ----
 
 
 def points(scene):
-    """(g, albedo) strings of every point of a scene, in config order."""
-    return [(fmt(g), fmt(a)) for g in config[scene]["g"] for a in config[scene]["albedo"]]
+    """(g, albedo) texts of every point of a scene, in config order."""
+    return layout.points(config, scene)
 
 
-def point_dir(scene, g, albedo):
-    return f"{OUT}/{scene}/g{g}_a{albedo}"
+def point_g_values():
+    """The point scene's g texts, ascending (one validation figure each)."""
+    return sorted({g for g, _ in points("point")}, key=float)
 
 
-def chunk_photons(wildcards):
-    """Photons of one chunk: the point's total split as evenly as possible, summing exactly."""
-    total = config[wildcards.scene]["photons"]
-    n = config[wildcards.scene]["chunks"]
-    k = int(wildcards.chunk)
-    return total // n + (1 if k < total % n else 0)
+def each_point(pattern, scene):
+    """`pattern` (a rule's output) at every (g, albedo) point of `scene`, in config order."""
+    return [expand(pattern, scene=scene, g=g, albedo=a)[0] for g, a in points(scene)]
 
 
-def chunk_files(wildcards):
-    n = config[wildcards.scene]["chunks"]
-    d = point_dir(wildcards.scene, wildcards.g, wildcards.albedo)
-    return [f"{d}/chunks/chunk{k}.h5" for k in range(n)]
+# ---- the one `scatterlib simulate` command line ----
 
 
-def simulate_options(wildcards):
-    """Optional `scatterlib simulate` arguments from the config, quoted for the shell."""
-    sc = config[wildcards.scene]
-    sim = config["simulate"]
-    args = ["--estimator", sim["estimator"], "--weighting", sim["weighting"]]
-    if sim.get("batches") is not None:
-        args += ["--batches", str(sim["batches"])]
-    if sim.get("cutoff_radius") is not None:
-        args += ["--cutoff-radius", fmt(sim["cutoff_radius"])]
-    if sc.get("scene_config"):
-        args += ["--config", sc["scene_config"]]
-    for key, value in sc.get("set", {}).items():
-        if isinstance(value, bool):
-            value = str(value).lower()
-        args += ["--set", f"{key}={value}"]
+def simulate_command(
+    output,
+    threads,
+    *,
+    scene,
+    g,
+    albedo,
+    photons,
+    backend,
+    chunk=None,
+    estimator=None,
+    weighting=None,
+    batches=None,
+    cutoff_radius=None,
+    scene_config=None,
+    sets=None,
+    timeout=None,
+):
+    """The `scatterlib simulate` call of one job, quoted for the shell (shlex).
+
+    Every simulation of the workflow uses the config's `seed`. Options left at None are not
+    passed, so the tracer's defaults apply; `sets` are `--set KEY=VALUE` overrides and
+    `timeout` (seconds) puts the call under `timeout`.
+    """
+    args = ["scatterlib", "simulate", "--scene", scene, f"--g={fmt(g)}",
+            f"--albedo={fmt(albedo)}", "--photons", str(photons), "--seed", str(SEED)]
+    if chunk is not None:
+        args += ["--chunk", str(chunk)]
+    args += ["--backend", backend, "--threads", str(threads)]
+    if estimator is not None:
+        args += ["--estimator", estimator]
+    if weighting is not None:
+        args += ["--weighting", weighting]
+    if batches is not None:
+        args += ["--batches", str(batches)]
+    if cutoff_radius is not None:
+        args += ["--cutoff-radius", fmt(cutoff_radius)]
+    if scene_config:
+        args += ["--config", scene_config]
+    for key, value in (sets or {}).items():
+        args += ["--set", f"{key}={str(value).lower() if isinstance(value, bool) else value}"]
+    args += ["-o", output]
+    if timeout is not None:
+        args = ["timeout", str(timeout)] + args
     return shlex.join(args)
+
+
+def sweep_options(scene):
+    """Settings of the sweep's simulations of `scene`: `simulate.*`, `scene_config` and `set`."""
+    return {
+        "estimator": SIMULATE["estimator"],
+        "weighting": SIMULATE["weighting"],
+        "batches": SIMULATE.get("batches"),
+        "cutoff_radius": SIMULATE.get("cutoff_radius"),
+        "scene_config": SWEEP[scene].get("scene_config"),
+        "sets": SWEEP[scene].get("set", {}),
+    }
 
 
 def scene_config_input(wildcards):
     """The scene YAML as an input file, so editing it reruns the simulations."""
-    path = config[wildcards.scene].get("scene_config")
+    path = SWEEP[wildcards.scene].get("scene_config")
     return [path] if path else []
 
 
-def extra_args(step):
-    return shlex.join(config[step].get("args", []))
+def chunk_photons(wildcards):
+    """Photons of one chunk: the point's total split as evenly as possible, summing exactly."""
+    total = SWEEP[wildcards.scene]["photons"]
+    n = SWEEP[wildcards.scene]["chunks"]
+    k = int(wildcards.chunk)
+    return total // n + (1 if k < total % n else 0)
 
 
-def fit_args(wildcards):
-    """`fit.mcmc_args` at the points listed in `fit.mcmc_points`, `fit.args` elsewhere."""
-    fit = config["fit"]
-    here = (wildcards.g, wildcards.albedo)
-    if any((fmt(p["g"]), fmt(p["albedo"])) == here for p in fit.get("mcmc_points", [])):
-        return shlex.join(fit.get("mcmc_args", []))
-    return shlex.join(fit.get("args", []))
+def chunk_command(wildcards, output, threads):
+    """Chunk k of a sweep point: its share of the photons, random stream (seed, k)."""
+    return simulate_command(
+        output[0], threads, scene=wildcards.scene, g=wildcards.g, albedo=wildcards.albedo,
+        photons=chunk_photons(wildcards), chunk=wildcards.chunk, backend=BACKEND,
+        **sweep_options(wildcards.scene),
+    )
 
 
-def res(step, key):
-    return config["resources"][step][key]
+def convergence_command(wildcards, output, threads):
+    """One timed run of the convergence study: the method is in the wildcards."""
+    problem = CONVERGENCE[wildcards.scene]
+    # the pencil's radiance is not what this study measures: two direction bins suffice
+    grid = {"grid.n_theta": 2, "grid.n_phi": 2} if wildcards.scene == "pencil" else {}
+    return simulate_command(
+        output[0], threads, scene=wildcards.scene, g=problem["g"], albedo=problem["albedo"],
+        photons=wildcards.photons, backend=wildcards.backend, estimator=wildcards.estimator,
+        weighting=wildcards.weighting, sets=grid,
+    )
+
+
+def lobe_error_command(wildcards, output, threads):
+    """The lobe-error study's pencil point, traced like the sweep's pencil points."""
+    return simulate_command(
+        output[0], threads, scene="pencil", g=LOBE_ERRORS["g"], albedo=LOBE_ERRORS["albedo"],
+        photons=wildcards.photons, backend=BACKEND, **sweep_options("pencil"),
+    )
+
+
+def extreme_command(wildcards, output, threads):
+    """Photons per albedo, a far cut-off where photons die anyway, a near one at albedo 1."""
+    albedos = [fmt(a) for a in EXTREMES["albedo"]]
+    photons = EXTREMES["photons"][albedos.index(wildcards.albedo)]
+    cutoff = EXTREMES["cutoff_radius_albedo1"] if float(wildcards.albedo) == 1.0 else 1e7
+    return simulate_command(
+        output[0], threads, scene=wildcards.scene, g=wildcards.g, albedo=wildcards.albedo,
+        photons=photons, backend=wildcards.backend, cutoff_radius=cutoff,
+        sets={f"grid.{k}": v for k, v in EXTREMES["grid"][wildcards.scene].items()},
+        timeout=EXTREMES["timeout_s"],
+    )
+
+
+# ---- inputs that gather several jobs' outputs (rules.X.output, at call time) ----
+
+
+def chunk_files(wildcards):
+    """The chunks of one point, in chunk order."""
+    return expand(
+        rules.simulate_chunk.output[0], scene=wildcards.scene, g=wildcards.g,
+        albedo=wildcards.albedo, chunk=range(SWEEP[wildcards.scene]["chunks"]),
+    )
 
 
 def point_files_for_g(wildcards):
     """Merged point-scene files of every albedo at one g (one validation figure)."""
     return [
-        f"{point_dir('point', g, a)}/sim.h5" for g, a in points("point") if g == wildcards.g
+        path
+        for (g, _), path in zip(points("point"), each_point(rules.merge.output[0], "point"))
+        if g == wildcards.g
     ]
 
 
-def point_g_values():
-    return sorted({g for g, _ in points("point")}, key=float)
+def fit_args(wildcards):
+    """`fit.mcmc_args` at the points listed in `fit.mcmc_points`, `fit.args` elsewhere."""
+    here = (wildcards.g, wildcards.albedo)
+    if any((fmt(p["g"]), fmt(p["albedo"])) == here for p in FIT.get("mcmc_points", [])):
+        return shlex.join(FIT.get("mcmc_args", []))
+    return shlex.join(FIT.get("args", []))
 
 
-def fit_files():
-    return [f"{point_dir('pencil', g, a)}/fits.h5" for g, a in points("pencil")]
+def fits_enabled():
+    return "pencil" in SCENES and FIT["enabled"]
 
 
 def validation_dirs():
     dirs = []
-    if config["validate"]["enabled"]:
+    if VALIDATE["enabled"]:
         if "pencil" in SCENES:
-            dirs += [f"{point_dir('pencil', g, a)}/validation" for g, a in points("pencil")]
+            dirs += each_point(rules.validate_pencil.output[0], "pencil")
         if "point" in SCENES:
-            dirs += [f"{OUT}/point/validation/g{g}" for g in point_g_values()]
+            dirs += expand(rules.validate_point.output[0], g=point_g_values())
     return dirs
 
 
 def summary_inputs(wildcards):
     return {
-        "fits": fit_files() if ("pencil" in SCENES and config["fit"]["enabled"]) else [],
+        "fits": each_point(rules.fit.output.fits, "pencil") if fits_enabled() else [],
         "validation": validation_dirs(),
     }
 
 
-def final_targets():
-    """Everything the default target builds for the current config."""
-    targets = []
-    for scene in SCENES:
-        for g, a in points(scene):
-            d = point_dir(scene, g, a)
-            targets += [f"{d}/sim.h5", f"{d}/sim.inspect.txt"]
-            if scene == "pencil" and config["fit"]["enabled"]:
-                targets += [f"{d}/fits.h5", f"{d}/fit_figures"]
-    targets += validation_dirs()
-    if config["summarize"]["enabled"] and (
-        (config["fit"]["enabled"] and "pencil" in SCENES) or config["validate"]["enabled"]
-    ):
-        targets.append(f"{OUT}/summary")
-    return targets
-
-
-# ---- issue 7 studies (workflow/rules/studies.smk) ----
-
-from types import SimpleNamespace
-
-CV = config["convergence"]
-EX = config["extremes"]
-
-
 def convergence_runs():
     """Every (scene, backend, estimator, weighting, photons) simulation of the study."""
-    return [
-        f"{OUT}/convergence/{scene}/{b}_{e}_{w}_n{n}.h5"
-        for scene in ("point", "pencil")
-        for b in CV["backends"]
-        for e in CV["estimators"]
-        for w in CV["weightings"]
-        for n in CV["photons"]
-    ]
+    return expand(
+        rules.convergence_simulate.output[0],
+        scene=("point", "pencil"),
+        backend=CONVERGENCE["backends"],
+        estimator=CONVERGENCE["estimators"],
+        weighting=CONVERGENCE["weightings"],
+        photons=CONVERGENCE["photons"],
+    )
 
 
-def lobe_error_fits():
-    lo = CV["lobes"]
-    return [f"{OUT}/convergence/lobes/fits_n{n}.h5" for n in lo["photons"]]
+def extreme_runs(pattern, scenes, backends):
+    """`pattern` at every extreme (g, albedo) of `scenes` x `backends`, in that nesting."""
+    return expand(
+        pattern,
+        scene=scenes,
+        g=[fmt(g) for g in EXTREMES["g"]],
+        albedo=[fmt(a) for a in EXTREMES["albedo"]],
+        backend=backends,
+    )
 
 
-def extreme_sims():
-    return [
-        f"{OUT}/extremes/{scene}/g{fmt(g)}_a{fmt(a)}_{b}.h5"
-        for scene in ("pencil", "point")
-        for g in EX["g"]
-        for a in EX["albedo"]
-        for b in EX["backends"]
-    ]
+# ---- targets of `rule all` ----
 
 
-def extreme_fits():
-    return [
-        f"{OUT}/extremes/pencil/g{fmt(g)}_a{fmt(a)}_{EX['backends'][0]}.fits.h5"
-        for g in EX["g"]
-        for a in EX["albedo"]
-    ] if EX["fit"] else []
-
-
-def extreme_options(wildcards):
-    """Photons per albedo, a far cut-off where photons die anyway, a near one at albedo 1."""
-    albedos = [fmt(a) for a in EX["albedo"]]
-    photons = EX["photons"][albedos.index(wildcards.albedo)]
-    cutoff = EX["cutoff_radius_albedo1"] if float(wildcards.albedo) == 1.0 else 1e7
-    sets = [f"--set grid.{k}={v}" for k, v in EX["grid"][wildcards.scene].items()]
-    return f"--photons {photons} --cutoff-radius {fmt(cutoff)} " + " ".join(sets)
+def final_targets():
+    """Everything the sweep builds for the current config, point by point."""
+    targets = []
+    for scene in SCENES:
+        per_point = [rules.merge.output[0], rules.inspect.output[0]]
+        if scene == "pencil" and FIT["enabled"]:
+            per_point += [rules.fit.output.fits, rules.fit.output.figures]
+        for g, a in points(scene):
+            targets += [expand(p, scene=scene, g=g, albedo=a)[0] for p in per_point]
+    targets += validation_dirs()
+    if SUMMARIZE["enabled"] and (fits_enabled() or VALIDATE["enabled"]):
+        targets += [str(p) for p in rules.summarize.output]
+    return targets
 
 
 def study_targets():
+    """The table of every enabled study (its figures come with it)."""
     targets = []
-    if CV["enabled"]:
-        targets += [f"{OUT}/convergence/study/figure_of_merit.csv",
-                    f"{OUT}/convergence/lobe_errors/lobe_errors.csv"]
-    if EX["enabled"]:
-        targets.append(f"{OUT}/extremes/study/extremes.csv")
-    return targets
+    if CONVERGENCE["enabled"]:
+        targets.append(rules.convergence_study.output.table)
+    if LOBE_ERRORS["enabled"]:
+        targets.append(rules.lobe_error_study.output.table)
+    if EXTREMES["enabled"]:
+        targets.append(rules.extremes_study.output.table)
+    return [str(t) for t in targets]

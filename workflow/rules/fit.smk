@@ -4,9 +4,9 @@
 
 rule fit:
     output:
-        fits=f"{OUT}/pencil/g{{g}}_a{{albedo}}/fits.h5",
+        fits=PATHS.result("fits"),
         figures=report(
-            directory(f"{OUT}/pencil/g{{g}}_a{{albedo}}/fit_figures"),
+            directory(PATHS.result("fit_figures")),
             patterns=["{figure}.png"],
             caption="../report/fit.rst",
             category="Lobe fits",
@@ -14,11 +14,11 @@ rule fit:
             labels={"g": "{g}", "albedo": "{albedo}", "figure": "{figure}"},
         ),
     input:
-        f"{OUT}/pencil/g{{g}}_a{{albedo}}/sim.h5",
+        expand(rules.merge.output[0], scene="pencil", allow_missing=True),
     log:
-        f"{OUT}/logs/fit/pencil/g{{g}}_a{{albedo}}.log",
+        PATHS.log("fit"),
     benchmark:
-        f"{OUT}/benchmarks/fit/pencil/g{{g}}_a{{albedo}}.tsv"
+        PATHS.benchmark("fit")
     params:
         args=fit_args,
     threads: res("fit", "threads")
@@ -28,5 +28,5 @@ rule fit:
     conda:
         "../envs/scatterlib.yaml"
     shell:
-        "scatterlib fit {input} -o {output.fits} --figures {output.figures}"
-        " --jobs {threads} {params.args} > {log} 2>&1"
+        "scatterlib fit {input:q} -o {output.fits:q} --figures {output.figures:q}"
+        " --jobs {threads} {params.args} > {log:q} 2>&1"

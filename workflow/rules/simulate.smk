@@ -5,18 +5,15 @@
 
 rule simulate_chunk:
     output:
-        f"{OUT}/{{scene}}/g{{g}}_a{{albedo}}/chunks/chunk{{chunk}}.h5",
+        PATHS.result("chunk"),
     input:
         scene_config_input,
     log:
-        f"{OUT}/logs/simulate/{{scene}}/g{{g}}_a{{albedo}}/chunk{{chunk}}.log",
+        PATHS.log("simulate_chunk"),
     benchmark:
-        f"{OUT}/benchmarks/simulate/{{scene}}/g{{g}}_a{{albedo}}/chunk{{chunk}}.tsv"
+        PATHS.benchmark("simulate_chunk")
     params:
-        photons=chunk_photons,
-        seed=config["seed"],
-        backend=config["backend"],
-        options=simulate_options,
+        command=chunk_command,
     threads: res("simulate", "threads")
     resources:
         mem_mb=res("simulate", "mem_mb"),
@@ -24,21 +21,18 @@ rule simulate_chunk:
     conda:
         "../envs/scatterlib.yaml"
     shell:
-        "scatterlib simulate --scene {wildcards.scene} --g={wildcards.g}"
-        " --albedo={wildcards.albedo} --photons {params.photons} --seed {params.seed}"
-        " --chunk {wildcards.chunk} --backend {params.backend} --threads {threads}"
-        " {params.options} -o {output} > {log} 2>&1"
+        "{params.command} > {log:q} 2>&1"
 
 
 rule merge:
     output:
-        f"{OUT}/{{scene}}/g{{g}}_a{{albedo}}/sim.h5",
+        PATHS.result("sim"),
     input:
         chunk_files,
     log:
-        f"{OUT}/logs/merge/{{scene}}/g{{g}}_a{{albedo}}.log",
+        PATHS.log("merge"),
     benchmark:
-        f"{OUT}/benchmarks/merge/{{scene}}/g{{g}}_a{{albedo}}.tsv"
+        PATHS.benchmark("merge")
     threads: res("merge", "threads")
     resources:
         mem_mb=res("merge", "mem_mb"),
@@ -46,18 +40,18 @@ rule merge:
     conda:
         "../envs/scatterlib.yaml"
     shell:
-        "scatterlib merge {input} -o {output} > {log} 2>&1"
+        "scatterlib merge {input:q} -o {output:q} > {log:q} 2>&1"
 
 
 rule inspect:
     output:
-        f"{OUT}/{{scene}}/g{{g}}_a{{albedo}}/sim.inspect.txt",
+        PATHS.result("inspect"),
     input:
-        f"{OUT}/{{scene}}/g{{g}}_a{{albedo}}/sim.h5",
+        rules.merge.output,
     log:
-        f"{OUT}/logs/inspect/{{scene}}/g{{g}}_a{{albedo}}.log",
+        PATHS.log("inspect"),
     benchmark:
-        f"{OUT}/benchmarks/inspect/{{scene}}/g{{g}}_a{{albedo}}.tsv"
+        PATHS.benchmark("inspect")
     threads: res("inspect", "threads")
     resources:
         mem_mb=res("inspect", "mem_mb"),
@@ -65,4 +59,4 @@ rule inspect:
     conda:
         "../envs/scatterlib.yaml"
     shell:
-        "scatterlib inspect {input} > {output} 2> {log}"
+        "scatterlib inspect {input:q} > {output:q} 2> {log:q}"

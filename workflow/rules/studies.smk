@@ -1,21 +1,20 @@
-# Issue 7 studies: error against run time (convergence), lobe-parameter uncertainty against
-# photons, and the extreme-case suite. Every rule is one `scatterlib` call; the configuration
-# is in the `convergence:` and `extremes:` sections of the config file; helpers in common.smk.
+# Studies beside the sweep, each with its own config section, results folder and resources:
+# error against run time (`convergence:`), lobe-parameter uncertainty against photons
+# (`lobe_errors:`) and the extreme-case suite (`extremes:`). Every rule is one `scatterlib`
+# call; each study ends in one `scatterlib study` summary (table and figure).
+
+# ---- error against run time: convergence/ ----
 
 
 rule convergence_simulate:
     output:
-        f"{OUT}/convergence/{{scene}}/{{backend}}_{{estimator}}_{{weighting}}_n{{photons}}.h5",
+        PATHS.result("convergence_run"),
     log:
-        f"{OUT}/logs/convergence/{{scene}}/{{backend}}_{{estimator}}_{{weighting}}_n{{photons}}.log",
+        PATHS.log("convergence_simulate"),
     benchmark:
-        f"{OUT}/benchmarks/convergence/{{scene}}/{{backend}}_{{estimator}}_{{weighting}}_n{{photons}}.tsv"
+        PATHS.benchmark("convergence_simulate")
     params:
-        g=lambda wc: fmt(CV[wc.scene]["g"]),
-        albedo=lambda wc: fmt(CV[wc.scene]["albedo"]),
-        seed=config["seed"],
-        # the pencil's radiance is not what this study measures: two direction bins suffice
-        grid=lambda wc: "--set grid.n_theta=2 --set grid.n_phi=2" if wc.scene == "pencil" else "",
+        command=convergence_command,
     threads: res("convergence", "threads")
     resources:
         mem_mb=res("convergence", "mem_mb"),
@@ -23,18 +22,15 @@ rule convergence_simulate:
     conda:
         "../envs/scatterlib.yaml"
     shell:
-        "scatterlib simulate --scene {wildcards.scene} --g={params.g} --albedo={params.albedo}"
-        " --photons {wildcards.photons} --seed {params.seed} --backend {wildcards.backend}"
-        " --estimator {wildcards.estimator} --weighting {wildcards.weighting}"
-        " --threads {threads} {params.grid} -o {output} > {log} 2>&1"
+        "{params.command} > {log:q} 2>&1"
 
 
 rule convergence_study:
     output:
-        table=f"{OUT}/convergence/study/figure_of_merit.csv",
-        runs=f"{OUT}/convergence/study/convergence_runs.csv",
+        table=PATHS.result("convergence_table"),
+        runs=PATHS.result("convergence_runs_table"),
         figure=report(
-            f"{OUT}/convergence/study/convergence.png",
+            PATHS.result("convergence_figure"),
             caption="../report/convergence.rst",
             category="Convergence and extreme cases",
             labels={"study": "error against trace time"},
@@ -42,162 +38,165 @@ rule convergence_study:
     input:
         convergence_runs(),
     log:
-        f"{OUT}/logs/convergence/study.log",
+        PATHS.log("convergence_study"),
     benchmark:
-        f"{OUT}/benchmarks/convergence/study.tsv"
-    threads: 1
+        PATHS.benchmark("convergence_study")
+    params:
+        out_dir=lambda wildcards, output: Path(output.table).parent,
+    threads: res("study", "threads")
     resources:
-        mem_mb=res("summarize", "mem_mb"),
-        runtime=res("summarize", "runtime"),
+        mem_mb=res("study", "mem_mb"),
+        runtime=res("study", "runtime"),
     conda:
         "../envs/scatterlib.yaml"
     shell:
-        "scatterlib study convergence {input} --out-dir $(dirname {output.table}) > {log} 2>&1"
+        "scatterlib study convergence {input:q} --out-dir {params.out_dir:q} > {log:q} 2>&1"
+
+
+# ---- lobe-parameter uncertainty against photons: lobe_errors/ ----
 
 
 rule lobe_error_simulate:
     output:
-        f"{OUT}/convergence/lobes/sim_n{{photons}}.h5",
+        PATHS.result("lobe_error_sim"),
     log:
-        f"{OUT}/logs/convergence/lobes/sim_n{{photons}}.log",
+        PATHS.log("lobe_error_simulate"),
     benchmark:
-        f"{OUT}/benchmarks/convergence/lobes/sim_n{{photons}}.tsv"
+        PATHS.benchmark("lobe_error_simulate")
     params:
-        g=fmt(CV["lobes"]["g"]),
-        albedo=fmt(CV["lobes"]["albedo"]),
-        seed=config["seed"],
-        backend=config["backend"],
-        options=simulate_options(SimpleNamespace(scene="pencil")),
-    threads: res("simulate", "threads")
+        command=lobe_error_command,
+    threads: res("lobe_error_simulate", "threads")
     resources:
-        mem_mb=res("simulate", "mem_mb"),
-        runtime=res("simulate", "runtime"),
+        mem_mb=res("lobe_error_simulate", "mem_mb"),
+        runtime=res("lobe_error_simulate", "runtime"),
     conda:
         "../envs/scatterlib.yaml"
     shell:
-        "scatterlib simulate --scene pencil --g={params.g} --albedo={params.albedo}"
-        " --photons {wildcards.photons} --seed {params.seed} --backend {params.backend}"
-        " --threads {threads} {params.options} -o {output} > {log} 2>&1"
+        "{params.command} > {log:q} 2>&1"
 
 
 rule lobe_error_fit:
     output:
-        f"{OUT}/convergence/lobes/fits_n{{photons}}.h5",
+        PATHS.result("lobe_error_fits"),
     input:
-        f"{OUT}/convergence/lobes/sim_n{{photons}}.h5",
+        rules.lobe_error_simulate.output,
     log:
-        f"{OUT}/logs/convergence/lobes/fit_n{{photons}}.log",
+        PATHS.log("lobe_error_fit"),
     benchmark:
-        f"{OUT}/benchmarks/convergence/lobes/fit_n{{photons}}.tsv"
+        PATHS.benchmark("lobe_error_fit")
     params:
-        bins=" ".join(f"--mcmc-bin {b}" for b in CV["lobes"]["bins"]),
-    threads: res("fit", "threads")
+        bins=shlex.join(a for b in LOBE_ERRORS["bins"] for a in ("--mcmc-bin", b)),
+    threads: res("lobe_error_fit", "threads")
     resources:
-        mem_mb=res("fit", "mem_mb"),
-        runtime=res("fit", "runtime"),
+        mem_mb=res("lobe_error_fit", "mem_mb"),
+        runtime=res("lobe_error_fit", "runtime"),
     conda:
         "../envs/scatterlib.yaml"
     shell:
-        "scatterlib fit {input} -o {output} --variants fixed --mcmc list {params.bins}"
-        " --mcmc-variants fixed --jobs {threads} > {log} 2>&1"
+        "scatterlib fit {input:q} -o {output:q} --variants fixed --mcmc list {params.bins}"
+        " --mcmc-variants fixed --jobs {threads} > {log:q} 2>&1"
 
 
 rule lobe_error_study:
     output:
-        table=f"{OUT}/convergence/lobe_errors/lobe_errors.csv",
+        table=PATHS.result("lobe_error_table"),
         figure=report(
-            f"{OUT}/convergence/lobe_errors/lobe_errors.png",
+            PATHS.result("lobe_error_figure"),
             caption="../report/lobe_errors.rst",
             category="Convergence and extreme cases",
             labels={"study": "lobe-parameter uncertainty against photons"},
         ),
     input:
-        lobe_error_fits(),
+        expand(rules.lobe_error_fit.output[0], photons=LOBE_ERRORS["photons"]),
     log:
-        f"{OUT}/logs/convergence/lobe_errors.log",
+        PATHS.log("lobe_error_study"),
     benchmark:
-        f"{OUT}/benchmarks/convergence/lobe_errors.tsv"
+        PATHS.benchmark("lobe_error_study")
     params:
-        bins=" ".join(f"--bin {b}" for b in CV["lobes"]["bins"]),
-    threads: 1
+        bins=shlex.join(a for b in LOBE_ERRORS["bins"] for a in ("--bin", b)),
+        out_dir=lambda wildcards, output: Path(output.table).parent,
+    threads: res("study", "threads")
     resources:
-        mem_mb=res("summarize", "mem_mb"),
-        runtime=res("summarize", "runtime"),
+        mem_mb=res("study", "mem_mb"),
+        runtime=res("study", "runtime"),
     conda:
         "../envs/scatterlib.yaml"
     shell:
-        "scatterlib study lobe-errors {input} {params.bins} --out-dir $(dirname {output.table})"
-        " > {log} 2>&1"
+        "scatterlib study lobe-errors {input:q} {params.bins} --out-dir {params.out_dir:q}"
+        " > {log:q} 2>&1"
+
+
+# ---- extreme-case suite: extremes/ ----
 
 
 rule extremes_simulate:
     output:
-        f"{OUT}/extremes/{{scene}}/g{{g}}_a{{albedo}}_{{backend}}.h5",
+        PATHS.result("extreme_sim"),
     log:
-        f"{OUT}/logs/extremes/{{scene}}/g{{g}}_a{{albedo}}_{{backend}}.log",
+        PATHS.log("extremes_simulate"),
     benchmark:
-        f"{OUT}/benchmarks/extremes/{{scene}}/g{{g}}_a{{albedo}}_{{backend}}.tsv"
+        PATHS.benchmark("extremes_simulate")
     params:
-        options=extreme_options,
-        seed=config["seed"],
-        timeout=EX["timeout_s"],
-    threads: res("simulate", "threads")
+        command=extreme_command,
+    threads: res("extremes_simulate", "threads")
     resources:
-        mem_mb=res("simulate", "mem_mb"),
-        runtime=res("simulate", "runtime"),
+        mem_mb=res("extremes_simulate", "mem_mb"),
+        runtime=res("extremes_simulate", "runtime"),
     conda:
         "../envs/scatterlib.yaml"
     shell:
-        "timeout {params.timeout} scatterlib simulate --scene {wildcards.scene} --g={wildcards.g}"
-        " --albedo={wildcards.albedo} --seed {params.seed} --backend {wildcards.backend}"
-        " --threads {threads} {params.options} -o {output} > {log} 2>&1"
+        "{params.command} > {log:q} 2>&1"
 
 
 rule extremes_fit:
     output:
-        f"{OUT}/extremes/pencil/g{{g}}_a{{albedo}}_{{backend}}.fits.h5",
+        PATHS.result("extreme_fits"),
     input:
-        f"{OUT}/extremes/pencil/g{{g}}_a{{albedo}}_{{backend}}.h5",
+        expand(rules.extremes_simulate.output[0], scene="pencil", allow_missing=True),
     log:
-        f"{OUT}/logs/extremes/pencil/g{{g}}_a{{albedo}}_{{backend}}.fit.log",
+        PATHS.log("extremes_fit"),
     benchmark:
-        f"{OUT}/benchmarks/extremes/pencil/g{{g}}_a{{albedo}}_{{backend}}.fit.tsv"
+        PATHS.benchmark("extremes_fit")
     params:
-        timeout=EX["timeout_s"],
-    threads: res("fit", "threads")
+        timeout=EXTREMES["timeout_s"],
+    threads: res("extremes_fit", "threads")
     resources:
-        mem_mb=res("fit", "mem_mb"),
-        runtime=res("fit", "runtime"),
+        mem_mb=res("extremes_fit", "mem_mb"),
+        runtime=res("extremes_fit", "runtime"),
     conda:
         "../envs/scatterlib.yaml"
     shell:
-        "timeout {params.timeout} scatterlib fit {input} -o {output} --mcmc none"
-        " --jobs {threads} > {log} 2>&1"
+        "timeout {params.timeout} scatterlib fit {input:q} -o {output:q} --mcmc none"
+        " --jobs {threads} > {log:q} 2>&1"
 
 
 rule extremes_study:
     output:
-        table=f"{OUT}/extremes/study/extremes.csv",
+        table=PATHS.result("extremes_table"),
         figure=report(
-            f"{OUT}/extremes/study/extremes.png",
+            PATHS.result("extremes_figure"),
             caption="../report/extremes.rst",
             category="Convergence and extreme cases",
             labels={"study": "extreme cases"},
         ),
     input:
-        sims=extreme_sims(),
-        fits=extreme_fits(),
+        sims=extreme_runs(rules.extremes_simulate.output[0], ("pencil", "point"),
+                          EXTREMES["backends"]),
+        # lobe fits of the pencil runs of the first backend
+        fits=extreme_runs(rules.extremes_fit.output[0], ("pencil",), EXTREMES["backends"][:1])
+        if EXTREMES["fit"] else [],
     log:
-        f"{OUT}/logs/extremes/study.log",
+        PATHS.log("extremes_study"),
     benchmark:
-        f"{OUT}/benchmarks/extremes/study.tsv"
-    threads: 1
+        PATHS.benchmark("extremes_study")
+    params:
+        out_dir=lambda wildcards, output: Path(output.table).parent,
+    threads: res("study", "threads")
     resources:
-        mem_mb=res("summarize", "mem_mb"),
-        runtime=res("summarize", "runtime"),
+        mem_mb=res("study", "mem_mb"),
+        runtime=res("study", "runtime"),
     conda:
         "../envs/scatterlib.yaml"
     shell:
-        "scatterlib study extremes {input.sims} --fits {input.fits}"
-        " --out-dir $(dirname {output.table})"
-        " > {log} 2>&1"
+        "scatterlib study extremes {input.sims:q} --fits {input.fits:q}"
+        " --out-dir {params.out_dir:q} > {log:q} 2>&1"

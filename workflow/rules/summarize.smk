@@ -5,7 +5,7 @@
 rule summarize:
     output:
         report(
-            directory(f"{OUT}/summary"),
+            directory(PATHS.result("summary")),
             patterns=["{figure}.png"],
             caption="../report/summary.rst",
             category="Summary across the sweep",
@@ -14,11 +14,11 @@ rule summarize:
     input:
         unpack(summary_inputs),
     log:
-        f"{OUT}/logs/summarize/summary.log",
+        PATHS.log("summarize"),
     benchmark:
-        f"{OUT}/benchmarks/summarize/summary.tsv"
+        PATHS.benchmark("summarize")
     params:
-        args=extra_args("summarize"),
+        args=extra_args(SUMMARIZE),
     threads: res("summarize", "threads")
     resources:
         mem_mb=res("summarize", "mem_mb"),
@@ -26,5 +26,5 @@ rule summarize:
     conda:
         "../envs/scatterlib.yaml"
     shell:
-        "scatterlib summarize --fits {input.fits} --validation {input.validation}"
-        " --out-dir {output} {params.args} > {log} 2>&1"
+        "scatterlib summarize --fits {input.fits:q} --validation {input.validation:q}"
+        " --out-dir {output:q} {params.args} > {log:q} 2>&1"

@@ -6,7 +6,7 @@
 rule validate_point:
     output:
         report(
-            directory(f"{OUT}/point/validation/g{{g}}"),
+            directory(PATHS.result("point_validation")),
             patterns=["{figure}.png"],
             caption="../report/validate_point.rst",
             category="Validation (point source)",
@@ -16,11 +16,11 @@ rule validate_point:
     input:
         point_files_for_g,
     log:
-        f"{OUT}/logs/validate/point/g{{g}}.log",
+        PATHS.log("validate_point"),
     benchmark:
-        f"{OUT}/benchmarks/validate/point/g{{g}}.tsv"
+        PATHS.benchmark("validate_point")
     params:
-        args=extra_args("validate"),
+        args=extra_args(VALIDATE),
     threads: res("validate", "threads")
     resources:
         mem_mb=res("validate", "mem_mb"),
@@ -28,13 +28,13 @@ rule validate_point:
     conda:
         "../envs/scatterlib.yaml"
     shell:
-        "scatterlib validate {input} --out-dir {output} {params.args} > {log} 2>&1"
+        "scatterlib validate {input:q} --out-dir {output:q} {params.args} > {log:q} 2>&1"
 
 
 rule validate_pencil:
     output:
         report(
-            directory(f"{OUT}/pencil/g{{g}}_a{{albedo}}/validation"),
+            directory(PATHS.result("pencil_validation")),
             patterns=["{figure}.png"],
             caption="../report/validate_pencil.rst",
             category="Validation (pencil beam)",
@@ -42,13 +42,13 @@ rule validate_pencil:
             labels={"g": "{g}", "albedo": "{albedo}", "figure": "{figure}"},
         ),
     input:
-        f"{OUT}/pencil/g{{g}}_a{{albedo}}/sim.h5",
+        expand(rules.merge.output[0], scene="pencil", allow_missing=True),
     log:
-        f"{OUT}/logs/validate/pencil/g{{g}}_a{{albedo}}.log",
+        PATHS.log("validate_pencil"),
     benchmark:
-        f"{OUT}/benchmarks/validate/pencil/g{{g}}_a{{albedo}}.tsv"
+        PATHS.benchmark("validate_pencil")
     params:
-        args=extra_args("validate"),
+        args=extra_args(VALIDATE),
     threads: res("validate", "threads")
     resources:
         mem_mb=res("validate", "mem_mb"),
@@ -56,4 +56,4 @@ rule validate_pencil:
     conda:
         "../envs/scatterlib.yaml"
     shell:
-        "scatterlib validate {input} --out-dir {output} {params.args} > {log} 2>&1"
+        "scatterlib validate {input:q} --out-dir {output:q} {params.args} > {log:q} 2>&1"

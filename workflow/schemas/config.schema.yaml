@@ -7,7 +7,7 @@ description: >
 type: object
 additionalProperties: false
 required: [outdir, backend, seed, pencil, point, simulate, fit, validate, summarize, convergence,
-  extremes, resources]
+  lobe_errors, extremes, resources]
 
 $defs:
   problem:
@@ -181,10 +181,10 @@ properties:
       args:
         $ref: "#/$defs/extra_args"
   convergence:
-    description: error-against-time study and lobe-parameter uncertainty against photons.
+    description: error-against-time study.
     type: object
     additionalProperties: false
-    required: [enabled, point, pencil, photons, backends, estimators, weightings, lobes]
+    required: [enabled, point, pencil, photons, backends, estimators, weightings]
     properties:
       enabled: {type: boolean}
       point: {$ref: "#/$defs/problem"}
@@ -205,19 +205,21 @@ properties:
         minItems: 1
         uniqueItems: true
         items: {enum: [implicit, analog]}
-      lobes:
-        type: object
-        additionalProperties: false
-        required: [g, albedo, photons, bins]
-        properties:
-          g: {type: number, exclusiveMinimum: -1, exclusiveMaximum: 1}
-          albedo: {type: number, minimum: 0, maximum: 1}
-          photons: {$ref: "#/$defs/photon_list"}
-          bins:
-            description: bins as "rho_index,z_index".
-            type: array
-            minItems: 1
-            items: {type: string, pattern: "^[0-9]+,[0-9]+$"}
+  lobe_errors:
+    description: lobe-parameter uncertainty against photons at one pencil point.
+    type: object
+    additionalProperties: false
+    required: [enabled, g, albedo, photons, bins]
+    properties:
+      enabled: {type: boolean}
+      g: {type: number, exclusiveMinimum: -1, exclusiveMaximum: 1}
+      albedo: {type: number, minimum: 0, maximum: 1}
+      photons: {$ref: "#/$defs/photon_list"}
+      bins:
+        description: bins as "rho_index,z_index" of the pencil grid.
+        type: array
+        minItems: 1
+        items: {type: string, pattern: "^[0-9]+,[0-9]+$"}
   extremes:
     description: extreme-case suite (g near +-1, albedo 0 ... 1).
     type: object
@@ -249,7 +251,8 @@ properties:
     description: threads, memory and wall time per rule (used locally and by SLURM).
     type: object
     additionalProperties: false
-    required: [simulate, merge, inspect, fit, validate, summarize, convergence]
+    required: [simulate, merge, inspect, fit, validate, summarize, convergence,
+      lobe_error_simulate, lobe_error_fit, extremes_simulate, extremes_fit, study]
     properties:
       simulate:
         $ref: "#/$defs/resource"
@@ -264,4 +267,16 @@ properties:
       summarize:
         $ref: "#/$defs/resource"
       convergence:
+        description: the timed runs of the convergence study.
+        $ref: "#/$defs/resource"
+      lobe_error_simulate:
+        $ref: "#/$defs/resource"
+      lobe_error_fit:
+        $ref: "#/$defs/resource"
+      extremes_simulate:
+        $ref: "#/$defs/resource"
+      extremes_fit:
+        $ref: "#/$defs/resource"
+      study:
+        description: the `scatterlib study` summaries of the three studies.
         $ref: "#/$defs/resource"
