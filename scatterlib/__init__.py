@@ -1,7 +1,7 @@
 """scatterlib: Monte-Carlo light transport in infinite homogeneous media.
 
-Lengths are in mean free paths (sigma_t = 1); see ``../shared/physics.md``
-and the README for conventions and normalisation.
+Lengths are in mean free paths (sigma_t = 1); see ``docs/physics.md``
+(Units and conventions; Estimators and normalisation) and the README.
 """
 
 __version__ = "0.1.0"

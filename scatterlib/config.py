@@ -22,7 +22,7 @@ BACKENDS = ("numba", "opencl")
 ESTIMATORS = ("collision", "track-length")
 WEIGHTINGS = ("implicit", "analog")
 
-# Default tally grids (lengths in mean free paths). Pencil: the seed report's
+# Default tally grids (lengths in mean free paths). Pencil: the master's report's
 # rho in [0, 1.5], z in [-1, 3]; point: shells up to 10 mfp.
 DEFAULT_GRIDS: dict[str, dict[str, float | int]] = {
     "pencil": {

@@ -1,4 +1,4 @@
-"""Exact moments of the absorption position in an infinite medium (physics.md section 4).
+"""Exact moments of the absorption position in an infinite medium (docs/physics.md, Exact moments).
 
 For a pencil beam along +z (sigma_t = 1), with every photon eventually absorbed:
 <z> = 1/(1 - a g), <r^2> = 2/((1 - a)(1 - a g)),

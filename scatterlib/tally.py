@@ -1,4 +1,5 @@
-"""From raw batch sums to normalised tallies with standard errors (physics.md section 3).
+"""From raw batch sums to normalised tallies with standard errors (docs/physics.md,
+Estimators and normalisation).
 
 Backends hand each finished batch to :class:`BatchAccumulator` in batch order; it keeps,
 per bin, the sum of batch totals and the sum of squared batch means (float64), and per

@@ -1,8 +1,8 @@
-"""Extreme-case suite (issue 7): g in {-0.999, -0.99, 0.99, 0.999} x albedo in
+"""Extreme-case suite: g in {-0.999, -0.99, 0.99, 0.999} x albedo in
 {0, 1e-3, 0.999, 0.9999, 1}, both scenes, both backends.
 
 Fails on any NaN or inf, on a hang (pytest-timeout per case), and on an absorption moment more
-than 4 standard errors from physics.md section 4 where it is defined (albedo < 1). For
+than 4 standard errors from the exact moments (docs/physics.md) where it is defined (albedo < 1). For
 albedo < 1 the cut-off sphere is put far enough out that nothing escapes (the photons are
 absorbed long before; escaped == 0 is asserted), so the exact infinite-medium moments apply.
 False alarms: 4 moments x 16 (g, albedo < 1) x 2 scenes = 128 z-tests per backend at 4 sigma,

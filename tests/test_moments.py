@@ -1,4 +1,4 @@
-"""Absorption moments of both scenes against physics.md section 4, within 4 standard errors.
+"""Absorption moments of both scenes against docs/physics.md (Exact moments), within 4 standard errors.
 
 Each run checks 4 moments (<z>, <z^2>, <rho^2>, <r^2>) plus absorbed + escaped = 1 at 4
 sigma: with 8 scene/parameter cases that is 40 z-tests, each with a two-sided false-alarm
@@ -15,7 +15,7 @@ COARSE = {"pencil": {"n_theta": 2, "n_phi": 2}, "point": {}}
 
 
 def test_exact_moment_reference_values():
-    """physics.md's example: albedo 0.9, g 0.9."""
+    """The example of docs/physics.md: albedo 0.9, g 0.9."""
     m = exact_moments("pencil", 0.9, 0.9)
     assert m["mean_z"] == pytest.approx(5.26316, abs=1e-5)
     assert m["mean_z2"] == pytest.approx(60.98272, abs=1e-5)

@@ -1,4 +1,4 @@
-"""Henyey-Greenstein pdf and sampler (physics.md section 2).
+"""Henyey-Greenstein pdf and sampler (docs/physics.md, Henyey-Greenstein phase function).
 
 Statistical tests use fixed seeds; each chi-square test has a false-alarm rate of 1e-4
 (threshold at the 0.9999 quantile), so the 5 g values together alarm with probability 5e-4.

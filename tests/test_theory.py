@@ -1,4 +1,4 @@
-"""Theory curves against physics.md, energy balance, limits, Case vs Fourier (deterministic)."""
+"""Theory curves against docs/physics.md, energy balance, limits, Case vs Fourier (deterministic)."""
 
 from __future__ import annotations
 
@@ -8,7 +8,7 @@ import pytest
 from scatterlib import theory as th
 from scatterlib.errors import ScatterlibError
 
-# physics.md section 5: 4 pi r^2 phi at r = 0.1, 1, 4
+# docs/physics.md, Point-source fluence: 4 pi r^2 phi at r = 0.1, 1, 4
 TABLE = [
     (0.5, 0.0, (1.00934393, 0.737584851, 0.0903544674), 1e-8),
     (0.9, 0.0, (1.12079170, 1.80055811, 1.24538826), 1e-8),
@@ -112,7 +112,7 @@ def test_energy_balance_of_every_curve(albedo, g):
 
 @pytest.mark.parametrize("albedo,g", [(0.5, 0.0), (0.9, 0.9), (0.5, 0.5), (0.99, 0.9)])
 def test_second_moment_of_exact_and_moment_grosjean(albedo, g):
-    """int r^2 sigma_a phi dV = <r^2> = 2/((1-a)(1-a g)) (physics.md section 4)."""
+    """int r^2 sigma_a phi dV = <r^2> = 2/((1-a)(1-a g)) (docs/physics.md, Exact moments)."""
     sa = 1 - albedo
     ref = 2 / ((1 - albedo) * (1 - albedo * g))
     got = _radial_integral(lambda r: th.fluence_exact(r, albedo, g), lambda r: sa * np.asarray(r) ** 2)

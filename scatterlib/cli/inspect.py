@@ -73,7 +73,7 @@ def summary_lines(path: str) -> list[str]:
         f"(absorbed inside the grid: {inside:.6g})",
         f"  cut-off bias of the fluence at 1 mfp (diffusion estimate, theory/cutoff.py): "
         f"{a.get('cutoff_fluence_bias', float('nan')):.3g} mfp^-2",
-        "moments of the absorption position (physics.md section 4):",
+        "moments of the absorption position (docs/physics.md, Exact moments):",
     ]
     exact = exact_moments(a["scene"], a["albedo"], a["g"])
     for name in ("mean_z", "mean_z2", "mean_rho2", "mean_r2"):

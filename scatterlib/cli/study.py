@@ -1,4 +1,4 @@
-"""``scatterlib study``: convergence (error against time) and extreme-case summaries."""
+"""``scatterlib study``: error against time, extreme cases, lobe-parameter uncertainty."""
 
 from __future__ import annotations
 
@@ -10,7 +10,7 @@ from scatterlib.errors import ScatterlibError
 
 def register(sub) -> None:
     p = sub.add_parser("study", help="error-vs-time and extreme-case studies over many files",
-                       description="Summaries across many simulation files (issue 7).")
+                       description="Summaries across many simulation or fit files: error against trace time, extreme cases, lobe-parameter uncertainty against photons.")
     s = p.add_subparsers(dest="study", metavar="STUDY", required=True)
     c = s.add_parser("convergence", help="error against trace time, figure-of-merit table",
                      description="RMS relative error against exact results (point: shell "

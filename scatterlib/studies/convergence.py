@@ -1,4 +1,4 @@
-"""Error against run time for each backend, fluence estimator and weighting (issue 7).
+"""Error against run time for each backend, fluence estimator and weighting.
 
 Inputs are simulation files of one convergence sweep: the point scene, whose exact
 shell-averaged fluence is known (scatterlib.theory), and the pencil scene, whose absorption

@@ -1,4 +1,4 @@
-"""Extreme-case study (issue 7): stability of the tracer and the fits at the edges.
+"""Extreme-case study: stability of the tracer and the fits at the edges.
 
 For each simulation file of the extreme grid (g near +-1, albedo 0 ... 1) one row: whether
 every tally is finite, the escaped weight and the diffusion estimate of the cut-off bias,

@@ -1,6 +1,6 @@
 """Parameter checks and reduced (similarity) quantities shared by the theory curves.
 
-Conventions (physics.md section 1): sigma_t = 1, sigma_s = albedo,
+Conventions (docs/physics.md, Units and conventions): sigma_t = 1, sigma_s = albedo,
 sigma_a = 1 - albedo, sigma_s' = albedo (1 - g), sigma_t' = 1 - albedo g,
 albedo' = sigma_s'/sigma_t'.
 """

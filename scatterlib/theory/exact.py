@@ -7,7 +7,7 @@ Two independent methods (derivations in ``docs/theory.md``):
 
 * :func:`fluence_exact_case` -- isotropic scattering only, the Case & Zweifel
   singular-eigenfunction expansion (discrete mode nu0 + continuum integral,
-  physics.md section 5), continuum integral by adaptive ``scipy.integrate.quad``.
+  docs/physics.md, Point-source fluence), continuum integral by adaptive ``scipy.integrate.quad``.
 * :func:`fluence_exact_fourier` -- any Henyey-Greenstein g: the Fourier transform
   phi_hat(k) = 1/(1 - albedo + k r_1(k)) from the Legendre continued fraction
   (f_l = g**l) is inverted with the uncollided part e^{-r}/(4 pi r^2) split off.
