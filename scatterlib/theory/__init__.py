@@ -2,7 +2,7 @@
 
 Units: sigma_t = 1 (lengths in mfp), unit source power, fluence in mfp^-2.
 See docs/theory.md for the formulas, their derivations and the accuracy of
-the exact solution.
+the exact solution, docs/single-scattering.md for the once-scattered light.
 """
 
 from scatterlib.theory._params import TheoryParameterError
@@ -34,6 +34,22 @@ from scatterlib.theory.exact import (
     phi_hat_hg,
 )
 from scatterlib.theory.grosjean import GROSJEAN_VARIANTS, fluence_grosjean, grosjean_diffusion_coefficient
+from scatterlib.theory.single import (
+    azimuth_delta_shares,
+    fluence_single_pencil,
+    fluence_single_pencil_bins,
+    fluence_single_pencil_theta_bins,
+    fluence_single_point,
+    fluence_single_point_bins,
+    irradiance_single_pencil,
+    irradiance_single_pencil_bins,
+    irradiance_single_point,
+    irradiance_single_point_bins,
+    mean_scatterings,
+    radiance_single_pencil,
+    radiance_single_pencil_bins,
+    scattering_order_probability,
+)
 from scatterlib.theory.pencil import (
     fluence_pencil_diffusion,
     irradiance_pencil_diffusion,
@@ -51,4 +67,9 @@ __all__ = [
     "irradiance_pencil_diffusion", "shell_average", "cell_average",
     "pencil_uncollided_bin_average", "fluence_pencil_diffusion_bins",
     "irradiance_pencil_diffusion_bins", "cutoff_fluence_bias",
+    "fluence_single_pencil", "irradiance_single_pencil", "radiance_single_pencil",
+    "fluence_single_pencil_bins", "irradiance_single_pencil_bins", "fluence_single_pencil_theta_bins",
+    "radiance_single_pencil_bins", "azimuth_delta_shares", "fluence_single_point",
+    "irradiance_single_point", "fluence_single_point_bins", "irradiance_single_point_bins",
+    "scattering_order_probability", "mean_scatterings",
 ]
