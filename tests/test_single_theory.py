@@ -292,6 +292,7 @@ def test_pencil_totals_exact(g):
     assert 0 < np.sum(fd * vd) < a
 
 
+@pytest.mark.filterwarnings("ignore::scipy.integrate.IntegrationWarning")  # the inner quad hits round-off at 1e-12
 @pytest.mark.parametrize("g", G_LIST)
 def test_point_totals_exact(g):
     a = 0.8
