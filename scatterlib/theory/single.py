@@ -139,8 +139,12 @@ def _chunks(n_items: int, nodes_per_item: int):
 # --------------------------------------------------------------------------- #
 # pencil beam: point values
 # --------------------------------------------------------------------------- #
-def _pencil_psi_integral(rho, z, albedo, g, weight, n):
-    """(a e^{-z}/rho) int_{psi0}^{pi} p(cos psi) e^{-rho tan(psi/2)} weight(psi) dpsi for rho > 0.
+#: Weights of the psi integrand as functions of eps = pi - psi (sin psi = sin eps, cos psi = -cos eps).
+_EPS_WEIGHTS = {"one": lambda eps: 1.0, "sin": np.sin, "cos": lambda eps: -np.cos(eps)}
+
+
+def _pencil_psi_integral(rho, z, albedo, g, weights, n):
+    """(a e^{-z}/rho) int_{psi0}^{pi} p(cos psi) e^{-rho tan(psi/2)} w(psi) dpsi for rho > 0, per weight.
 
     Integrated over eps = pi - psi in (0, pi - psi0): the nodes never reach psi = pi
     and tan(psi/2) = 1/tan(eps/2) keeps its precision where the boundary layer
@@ -149,13 +153,14 @@ def _pencil_psi_integral(rho, z, albedo, g, weight, n):
     length = np.arctan2(rho, -z)  # pi - psi0, cot psi0 = z/rho; exact also when psi0 is close to pi
     lo_u, hi_u = _graded_unit(_DEPTH_POINT)
     unit = np.sort(np.concatenate([np.linspace(0.0, 1.0, _N_UNIFORM + 1), lo_u, hi_u]))
-    out = np.empty(rho.shape)
+    out = [np.empty(rho.shape) for _ in weights]
     for sl in _chunks(rho.size, unit.size * n):
         eps, w = _panels(length[sl, None] * unit[None, :], n)
         r = rho[sl, None, None]
-        f = hg_pdf(-np.cos(eps), g) * np.exp(-r / np.tan(0.5 * eps)) * weight(eps)
-        out[sl] = np.sum(f * w, axis=(1, 2))
-    return albedo * np.exp(-z) * out / rho
+        base = hg_pdf(-np.cos(eps), g) * np.exp(-r / np.tan(0.5 * eps)) * w
+        for o, name in zip(out, weights):
+            o[sl] = np.sum(base * _EPS_WEIGHTS[name](eps), axis=(1, 2))
+    return [albedo * np.exp(-z) * o / rho for o in out]
 
 
 def _pencil_point(rho, z, albedo, g, weights, n):
@@ -168,42 +173,25 @@ def _pencil_point(rho, z, albedo, g, weights, n):
     z = z.ravel()
     res = [np.empty(rho.size) for _ in weights]
     off = rho > 0
-    for out, wfun in zip(res, weights):
-        if np.any(off):
-            out[off] = _pencil_psi_integral(rho[off], z[off], albedo, g, wfun, n)
+    if np.any(off):
+        for out, val in zip(res, _pencil_psi_integral(rho[off], z[off], albedo, g, weights, n)):
+            out[off] = val
     on = ~off
-    if np.any(on):
+    if np.any(on):  # on the axis: the limits rho -> 0 (docs/single-scattering.md)
         zz = z[on]
         behind = zz < 0
-        # behind the source the limit is finite: all the light arrives along -z
-        # phi_1(0, z < 0) = a p(-1) e^{|z|} E_2(2|z|)/|z|
+        # behind the source all the light arrives along -z and the limit is finite:
+        # phi_1(0, z < 0) = a p(-1) e^{|z|} E_2(2|z|)/|z|; on the beam line (z >= 0) it is +inf
         with np.errstate(divide="ignore", invalid="ignore"):
             lim = albedo * float(hg_pdf(-1.0, g)) * np.exp(-zz) * expn(2, -2.0 * zz) / (-zz)
         phi_on = np.where(behind, lim, np.inf)
-        on_values = {"fluence": phi_on, "rho": np.where(behind, 0.0, np.inf),
-                     "z": np.where(behind, -phi_on, -np.inf if g < 0 else np.inf)}
-        for out, wfun in zip(res, weights):
-            out[on] = on_values[wfun.kind]
-    if albedo == 0.0:
-        res = [np.where(np.isfinite(v), v, 0.0) for v in res]
+        on_values = {"one": phi_on, "sin": np.where(behind, 0.0, np.inf),
+                     "cos": np.where(behind, -phi_on, -np.inf if g < 0 else np.inf)}
+        for out, name in zip(res, weights):
+            out[on] = on_values[name]
+    if albedo == 0.0:  # no scattering: no once-scattered light, also on the axis
+        res = [np.zeros_like(v) for v in res]
     return [v.reshape(shape) for v in res]
-
-
-class _Weight:
-    """A weight function of psi with a tag for the on-axis limit."""
-
-    def __init__(self, kind, fun):
-        self.kind = kind
-        self.fun = fun
-
-    def __call__(self, psi):
-        return self.fun(psi)
-
-
-_W_ONE = _Weight("fluence", lambda psi: 1.0)
-# functions of eps = pi - psi: sin psi = sin eps, cos psi = -cos eps
-_W_SIN = _Weight("rho", np.sin)
-_W_COS = _Weight("z", lambda eps: -np.cos(eps))
 
 
 def fluence_single_pencil(rho, z, albedo: float, g: float, n: int = N_NODES):
@@ -223,7 +211,7 @@ def fluence_single_pencil(rho, z, albedo: float, g: float, n: int = N_NODES):
     Raises:
         TheoryParameterError: albedo or g out of range, rho < 0, non-finite input.
     """
-    return _pencil_point(rho, z, albedo, g, [_W_ONE], n)[0]
+    return _pencil_point(rho, z, albedo, g, ["one"], n)[0]
 
 
 def irradiance_single_pencil(rho, z, albedo: float, g: float, n: int = N_NODES):
@@ -235,7 +223,7 @@ def irradiance_single_pencil(rho, z, albedo: float, g: float, n: int = N_NODES):
     g = 0); at rho = 0, z < 0: E_rho = 0, E_z = -phi_1.  Raises as
     :func:`fluence_single_pencil`.
     """
-    e_rho, e_z = _pencil_point(rho, z, albedo, g, [_W_SIN, _W_COS], n)
+    e_rho, e_z = _pencil_point(rho, z, albedo, g, ["sin", "cos"], n)
     return e_rho, e_z
 
 
