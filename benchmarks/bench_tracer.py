@@ -3,15 +3,19 @@
     python benchmarks/bench_tracer.py [--photons N] [--threads T] [--backends numba,opencl]
                                       [--repeat R]
 
-Prints one line per (scene, backend, estimator, weighting): collisions per second (best of
-R runs after a warm-up that compiles the kernels) and the ratio to the first line, all
-measured in the same run (the machine is shared and noisy; compare ratios, not absolutes).
+Prints one line per (scene, backend, estimator, weighting): collisions per second of wall
+time (best of R runs after a warm-up that compiles the kernels), the ratio to the first line,
+and collisions per CPU-second of the process (all its threads, PoCL's included; best of R),
+which a loaded machine disturbs much less than the wall-clock rate. Compare ratios measured
+in the same run, or CPU rates of runs interleaved in time; the first line names the
+scatterlib tree measured (set PYTHONPATH to another tree's root to measure that one).
 """
 
 from __future__ import annotations
 
 import argparse
 import sys
+import time
 
 from scatterlib.config import make_config
 from scatterlib.errors import ScatterlibError
@@ -27,14 +31,18 @@ CASES = [  # (scene, g, albedo, estimator, weighting, photon factor)
 
 
 def rate(backend, scene, g, albedo, estimator, weighting, photons, threads, repeat):
-    best = 0.0
+    """(collisions per wall second, per CPU-second, device), best of ``repeat`` runs."""
+    best = best_cpu = 0.0
     for _ in range(repeat):
         cfg = make_config(scene=scene, g=g, albedo=albedo, photons=photons, seed=7,
                           backend=backend, estimator=estimator, weighting=weighting,
                           threads=threads, batches=32)
+        cpu0 = time.process_time()
         res = run_simulation(cfg)
+        cpu = time.process_time() - cpu0
         best = max(best, res.attrs["events"] / res.attrs["trace_seconds"])
-    return best, res.attrs.get("device", "")
+        best_cpu = max(best_cpu, res.attrs["events"] / max(cpu, 1e-9))
+    return best, best_cpu, res.attrs.get("device", "")
 
 
 def main(argv=None) -> int:
@@ -48,22 +56,25 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     cases = CASES if args.cases == "all" else [CASES[int(i)] for i in args.cases.split(",")]
     ref = None
+    import scatterlib
+
+    print(f"# scatterlib {scatterlib.__version__} from {scatterlib.__file__}")
     print(f"{'backend':8s} {'scene':7s} {'g':>5s} {'albedo':>6s} {'estimator':13s} "
-          f"{'weighting':9s} {'Mcoll/s':>8s} {'ratio':>6s}  device")
+          f"{'weighting':9s} {'Mcoll/s':>8s} {'ratio':>6s} {'Mcoll/cpu-s':>11s}  device")
     for backend in args.backends.split(","):
         for scene, g, albedo, est, wt, fac in cases:
             photons = int(args.photons * fac)
             try:
                 # warm-up: compiles / builds the kernel
                 rate(backend, scene, g, albedo, est, wt, 1000, args.threads, 1)
-                r, dev = rate(backend, scene, g, albedo, est, wt, photons, args.threads,
-                              args.repeat)
+                r, r_cpu, dev = rate(backend, scene, g, albedo, est, wt, photons,
+                                     args.threads, args.repeat)
             except ScatterlibError as exc:
                 print(f"{backend:8s} {scene:7s} skipped: {exc}")
                 continue
             ref = ref or r
             print(f"{backend:8s} {scene:7s} {g:5.2f} {albedo:6.3f} {est:13s} {wt:9s} "
-                  f"{r / 1e6:8.2f} {r / ref:6.2f}  {dev}", flush=True)
+                  f"{r / 1e6:8.2f} {r / ref:6.2f} {r_cpu / 1e6:11.2f}  {dev}", flush=True)
     return 0
 
 

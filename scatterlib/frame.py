@@ -1,8 +1,10 @@
-"""Direction rotation that stays orthonormal near the poles (physics.md section 2).
+"""Direction rotation that stays orthonormal near the poles (docs/physics.md, "Directions
+and rotation").
 
 Uses the branchless orthonormal basis of Duff et al., "Building an Orthonormal Basis,
 Revisited" (JCGT 2017), which has no singularity at uz = +-1, and renormalises the result
-so that |u| = 1 holds over thousands of scattering events.
+so that |u| = 1 holds over thousands of scattering events. Both functions have OpenCL twins
+of the same names in ``scatterlib/kernels/transport.cl`` (:mod:`scatterlib.mirror`).
 """
 
 from __future__ import annotations

@@ -29,6 +29,10 @@ SC_ABS, SC_ESC, SC_OUT, SC_Z, SC_Z2, SC_RHO2, SC_R2 = range(7)
 NSC = 7
 SCALAR_NAMES = ("absorbed", "escaped", "absorbed_outside_grid",
                 "mean_z", "mean_z2", "mean_rho2", "mean_r2")
+# columns of a recorded path (one row per collision, both backends' record_path): position,
+# incoming direction, weight arriving at the collision, spatial bin, direction bin (or -1)
+PATH_X, PATH_Y, PATH_Z, PATH_UX, PATH_UY, PATH_UZ, PATH_W, PATH_SPACE, PATH_DIRECTION = range(9)
+PATH_LEN = 9
 
 
 def build_params(cfg: SimConfig) -> tuple[np.ndarray, np.ndarray]:
@@ -64,6 +68,7 @@ def build_params(cfg: SimConfig) -> tuple[np.ndarray, np.ndarray]:
 
 
 def n_space(ipar: np.ndarray) -> int:
+    """Spatial bins: rho x z (pencil) or r shells (point)."""
     return int(ipar[I_N1] * ipar[I_N2])
 
 
@@ -74,7 +79,7 @@ def n_radiance(ipar: np.ndarray) -> int:
     return int(ipar[I_N1] * ipar[I_N2] * ipar[I_NTH] * ipar[I_NPH])
 
 
-def segment_buffer_len(ipar: np.ndarray) -> int:
+def crossings_buffer_len(ipar: np.ndarray) -> int:
     """Crossings a flight can have with the grid's boundaries, plus its two ends."""
     return int(2 * ipar[I_N1] + ipar[I_N2] + 1 + 2)
 
@@ -85,7 +90,7 @@ def opencl_defines() -> str:
     Prepended to ``scatterlib/kernels/transport.cl`` so that the OpenCL kernel and the numba
     kernel read ``par``, ``ipar`` and the tally rows with the same indices, defined once here.
     """
-    prefixes = ("P_", "I_", "T_", "SC_", "SCENE_")
+    prefixes = ("P_", "I_", "T_", "SC_", "SCENE_", "PATH_")
     counts = ("NPAR", "NIPAR", "NTAL", "NSC")
     names = sorted(n for n, v in globals().items()
                    if type(v) is int and (n.startswith(prefixes) or n in counts))

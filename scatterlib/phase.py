@@ -1,8 +1,10 @@
-"""Henyey-Greenstein phase function: pdf beside its sampler (physics.md section 2).
+"""Henyey-Greenstein phase function: pdf beside its sampler.
 
 ``mu`` is the cosine between incoming and outgoing propagation directions. The sampler is
-the cancellation-free inversion of physics.md: it returns 1 - mu and 1 + mu directly, so
-1 - mu keeps full relative precision at g = 0.999 and no g = 0 branch is needed.
+the cancellation-free inversion of docs/physics.md, "Henyey-Greenstein phase function": it
+returns 1 - mu and 1 + mu directly, so 1 - mu keeps full relative precision at g = 0.999 and
+no g = 0 branch is needed. :func:`hg_sample` and :func:`hg_cos_sin` have OpenCL twins of the
+same names in ``scatterlib/kernels/transport.cl`` (:mod:`scatterlib.mirror`).
 """
 
 from __future__ import annotations

@@ -5,7 +5,10 @@ tallies do not depend on how photons are spread over threads or work items, and 
 seeds or chunk indices give independent streams (a run can be split into jobs and merged).
 
 A stream is a pair ``(state, gamma)``: each draw adds the odd ``gamma`` to ``state`` and
-returns ``mix64(state)``. The OpenCL kernel implements exactly the same arithmetic.
+returns ``mix64(state)`` (docs/physics.md, "Random streams"). ``scatterlib/kernels/transport.cl``
+has twins of :func:`mix64`, :func:`mix_gamma`, :func:`photon_stream` and :func:`next_uniform`
+under the same names, with the same arithmetic (:mod:`scatterlib.mirror`); the host computes
+:func:`run_key` and hands the key to the kernel.
 """
 
 from __future__ import annotations

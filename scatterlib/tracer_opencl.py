@@ -1,9 +1,10 @@
 """OpenCL photon tracer (pyopencl; PoCL on the CPU or any OpenCL GPU with fp64).
 
-The kernel, ``scatterlib/kernels/transport.cl``, is the numba kernel of
-:mod:`scatterlib.tracer_numba` written in OpenCL C: same random streams, HG sampler,
-rotation, weighting, estimators and scalars (see docs/opencl.md). This module picks the
-device, builds the kernel once per process and device, and turns launches into batches.
+The kernel, ``scatterlib/kernels/transport.cl``, is the mirror image of the numba tracer
+(:mod:`scatterlib.tracer_numba`, :mod:`scatterlib.rng`, :mod:`scatterlib.phase`,
+:mod:`scatterlib.frame`) in OpenCL C: the same functions under the same names, in the same
+order (docs/opencl.md, "Function table"). This module picks the device, builds the kernel once
+per process and device, and turns launches into batches.
 
 Device: ``PYOPENCL_CTX`` (pyopencl's syntax, e.g. ``0:0`` = platform 0, device 0) when set,
 otherwise the first device of the first platform that has one.
@@ -29,7 +30,7 @@ import numpy as np
 
 from scatterlib.errors import ScatterlibError
 from scatterlib.kernel_params import (
-    NSC, NTAL, n_radiance, n_space, opencl_defines, segment_buffer_len,
+    NSC, NTAL, PATH_LEN, crossings_buffer_len, n_radiance, n_space, opencl_defines,
 )
 
 KERNEL_PATH = Path(__file__).with_name("kernels") / "transport.cl"
@@ -39,7 +40,6 @@ BOUND_LIMIT = 2.0 ** 62 / FIXED_SCALE
 # per-photon record written by the kernel: NSC scalars, the overflow bound, the collisions
 PH_BOUND, PH_EVENTS = NSC, NSC + 1
 PH_LEN = NSC + 2
-REC_LEN = 8                      # path record: x, y, z, ux, uy, uz, w, spatial bin
 LAUNCH_PHOTONS = 1 << 18
 INSTALL_HINT = 'install PoCL, the CPU OpenCL driver: pip install "pyopencl[pocl]"'
 
@@ -142,12 +142,13 @@ def _smoke_test(ctx, queue, prg) -> None:
     ipar[[I_SCENE, I_N1, I_N2, I_NTH, I_NPH]] = SCENE_POINT, 1, 1, 1, 1
     mf = cl.mem_flags
     bufs = [cl.Buffer(ctx, mf.READ_ONLY | mf.COPY_HOST_PTR, hostbuf=a) for a in (par, ipar)]
-    tal = cl.Buffer(ctx, mf.READ_WRITE | mf.COPY_HOST_PTR, hostbuf=np.zeros(NTAL + 1, np.int64))
+    tally = cl.Buffer(ctx, mf.READ_WRITE | mf.COPY_HOST_PTR,
+                      hostbuf=np.zeros(NTAL + 1, np.int64))
     phot = np.zeros(PH_LEN)
     pbuf = cl.Buffer(ctx, mf.READ_WRITE, phot.nbytes)
     scratch = cl.Buffer(ctx, mf.READ_WRITE, 64)
-    prg.transport(queue, (1,), (1,), np.uint64(12345), np.int64(0), np.int64(1), *bufs, tal,
-                  pbuf, scratch, np.int32(1), scratch)
+    prg.transport(queue, (1,), (1,), np.uint64(12345), np.int64(0), np.int64(1), *bufs, tally,
+                  pbuf, scratch, np.int32(1), scratch)  # (crossings and paths: unused)
     cl.enqueue_copy(queue, phot, pbuf)
     queue.finish()
     if not (phot[SC_ABS] == 1.0 and phot[PH_EVENTS] == 1 and 0 < phot[SC_R2] < 1e3):
@@ -178,30 +179,33 @@ class OpenCLBackend:
         self.launch_photons = int(launch_photons)
         self.record_path = int(record_path)
         self.n_space, self.n_rad = n_space(ipar), n_radiance(ipar)
-        self.n_acc = NTAL * self.n_space + self.n_rad  # spatial rows, then radiance
-        self.seg_len = segment_buffer_len(ipar)
+        self.n_tally = NTAL * self.n_space + self.n_rad  # spatial rows, then radiance
+        self.crossings_len = crossings_buffer_len(ipar)
         mf = cl.mem_flags
         self.par_buf = cl.Buffer(self.ctx, mf.READ_ONLY | mf.COPY_HOST_PTR,
                                  hostbuf=np.ascontiguousarray(par, dtype=np.float64))
         self.ipar_buf = cl.Buffer(self.ctx, mf.READ_ONLY | mf.COPY_HOST_PTR,
                                   hostbuf=np.ascontiguousarray(ipar, dtype=np.int64))
-        self.acc_i_buf = cl.Buffer(self.ctx, mf.READ_WRITE, 8 * self.n_acc)
+        # the launch's int64 fixed-point tally (spatial rows, then radiance)
+        self.fixed_tally_buf = cl.Buffer(self.ctx, mf.READ_WRITE, 8 * self.n_tally)
         self._clear()
         # two slots, so that batch b + 1 runs on the device while the caller takes batch b:
-        # float64 tally sums, scalar sums (NSC sums, NSC squares, collisions), overflow flag
+        # float64 batch tally, batch scalars (NSC sums, NSC squares, collisions), overflow flag
         self.slots = []
         for _ in range(2):
-            acc, sums, flag = np.zeros(self.n_acc), np.zeros(2 * NSC + 1), np.zeros(1, np.int32)
-            self.slots.append((acc, sums, flag, cl.Buffer(self.ctx, mf.READ_WRITE, acc.nbytes),
-                               cl.Buffer(self.ctx, mf.READ_WRITE, sums.nbytes),
+            tally, scalars = np.zeros(self.n_tally), np.zeros(2 * NSC + 1)
+            flag = np.zeros(1, np.int32)
+            self.slots.append((tally, scalars, flag,
+                               cl.Buffer(self.ctx, mf.READ_WRITE, tally.nbytes),
+                               cl.Buffer(self.ctx, mf.READ_WRITE, scalars.nbytes),
                                cl.Buffer(self.ctx, mf.READ_WRITE, flag.nbytes)))
         self.reduce = cl.Kernel(prg, "reduce_photons")
-        self.phot = np.zeros((self.launch_photons, PH_LEN))
-        self.phot_buf = cl.Buffer(self.ctx, mf.READ_WRITE, self.phot.nbytes)
+        self.photon_records = np.zeros((self.launch_photons, PH_LEN))
+        self.photon_records_buf = cl.Buffer(self.ctx, mf.READ_WRITE, self.photon_records.nbytes)
         gmax = self._global(self.launch_photons)
-        self.seg_buf = cl.Buffer(self.ctx, mf.READ_WRITE, 8 * gmax * self.seg_len)
-        n_path = max(1, self.launch_photons * self.record_path * REC_LEN)
-        self.path_buf = cl.Buffer(self.ctx, mf.READ_WRITE, 8 * n_path)
+        self.crossings_buf = cl.Buffer(self.ctx, mf.READ_WRITE,
+                                       8 * gmax * self.crossings_len)
+        self.no_paths_buf = cl.Buffer(self.ctx, mf.READ_WRITE, 8)  # RECORD_PATH = 0
 
     def attrs(self) -> dict:
         return {"device": device_name(self.device)}
@@ -211,72 +215,79 @@ class OpenCLBackend:
         return -(-g // self.local_size) * self.local_size
 
     def _clear(self) -> None:
-        self.cl.enqueue_fill_buffer(self.queue, self.acc_i_buf, np.int64(0), 0, 8 * self.n_acc)
+        self.cl.enqueue_fill_buffer(self.queue, self.fixed_tally_buf, np.int64(0), 0,
+                                    8 * self.n_tally)
 
-    def _transport(self, key, first: int, n: int) -> None:
+    def _transport(self, key, first: int, n: int, paths_buf=None) -> None:
         """Enqueue the tracing of photons first .. first+n-1 into the fixed-point buffer."""
         self.kernel.set_args(np.uint64(key), np.int64(first), np.int64(n), self.par_buf,
-                             self.ipar_buf, self.acc_i_buf, self.phot_buf,
-                             self.seg_buf, np.int32(self.seg_len), self.path_buf)
+                             self.ipar_buf, self.fixed_tally_buf, self.photon_records_buf,
+                             self.crossings_buf, np.int32(self.crossings_len),
+                             paths_buf or self.no_paths_buf)
         self.cl.enqueue_nd_range_kernel(self.queue, self.kernel, (self._global(n),),
                                         (self.local_size,))
 
-    def _fold(self, acc_buf, first_launch: bool) -> None:
-        self.fold(self.queue, (self.n_acc,), None, self.acc_i_buf, acc_buf,
+    def _fold(self, tally_buf, first_launch: bool) -> None:
+        self.fold(self.queue, (self.n_tally,), None, self.fixed_tally_buf, tally_buf,
                   np.int32(first_launch))
 
     def _submit(self, key, first: int, count: int, slot) -> object:
         """Enqueue a whole batch (launches, reductions, folds, copies); returns the last event."""
-        acc, sums, flag, acc_buf, sums_buf, flag_buf = slot
+        tally, scalars, flag, tally_buf, scalars_buf, flag_buf = slot
         for f in range(first, first + count, self.launch_photons):
             m = min(self.launch_photons, first + count - f)
             self._transport(key, f, m)
-            self.reduce(self.queue, (1,), (1,), self.phot_buf, np.int64(m), sums_buf,
-                        np.int32(f == first), np.float64(BOUND_LIMIT), flag_buf)
-            self._fold(acc_buf, f == first)
+            self.reduce(self.queue, (1,), (1,), self.photon_records_buf, np.int64(m),
+                        scalars_buf, np.int32(f == first), np.float64(BOUND_LIMIT), flag_buf)
+            self._fold(tally_buf, f == first)
         cl, q = self.cl, self.queue
-        cl.enqueue_copy(q, acc, acc_buf, is_blocking=False)
-        cl.enqueue_copy(q, sums, sums_buf, is_blocking=False)
+        cl.enqueue_copy(q, tally, tally_buf, is_blocking=False)
+        cl.enqueue_copy(q, scalars, scalars_buf, is_blocking=False)
         return cl.enqueue_copy(q, flag, flag_buf, is_blocking=False)
 
-    def _trace_checked(self, key, first: int, n: int, acc_buf, sc, first_launch: bool):
+    def _trace_checked(self, key, first: int, n: int, tally_buf, scalar_sums,
+                       first_launch: bool):
         """Safe path: photons first .. first+n-1 checked launch by launch on the host, split
         in halves while the overflow bound is too large; returns (collisions, first_launch)."""
         cl, q = self.cl, self.queue
         self._transport(key, first, n)
-        phot = self.phot[:n]
-        cl.enqueue_copy(q, phot, self.phot_buf)
-        if phot[:, PH_BOUND].sum() >= BOUND_LIMIT:  # an int64 tally could overflow
+        records = self.photon_records[:n]
+        cl.enqueue_copy(q, records, self.photon_records_buf)
+        if records[:, PH_BOUND].sum() >= BOUND_LIMIT:  # an int64 tally could overflow
             self._clear()
             if n == 1:
                 raise ScatterlibError(f"photon {first} scored more than {BOUND_LIMIT:.3g} "
                                       "into the fixed-point tally; use --backend numba")
             h = n // 2
-            e1, first_launch = self._trace_checked(key, first, h, acc_buf, sc, first_launch)
-            e2, first_launch = self._trace_checked(key, first + h, n - h, acc_buf, sc,
+            e1, first_launch = self._trace_checked(key, first, h, tally_buf, scalar_sums,
                                                    first_launch)
+            e2, first_launch = self._trace_checked(key, first + h, n - h, tally_buf,
+                                                   scalar_sums, first_launch)
             return e1 + e2, first_launch
-        self._fold(acc_buf, first_launch)
-        for r in phot[:, :NSC]:  # photon order, as the reduction kernel
-            sc[0] += r
-            sc[1] += r * r
-        return int(phot[:, PH_EVENTS].astype(np.int64).sum()), False
+        self._fold(tally_buf, first_launch)
+        for r in records[:, :NSC]:  # photon order, as the reduction kernel
+            scalar_sums[0] += r
+            scalar_sums[1] += r * r
+        return int(records[:, PH_EVENTS].astype(np.int64).sum()), False
 
     def _retrace(self, key, first: int, count: int, slot):
         """Trace a batch again on the safe path (after its overflow flag was raised)."""
-        acc, sums, flag, acc_buf, sums_buf, flag_buf = slot
+        tally, scalars, flag, tally_buf, scalars_buf, flag_buf = slot
         self.queue.finish()
-        sc = np.zeros((2, NSC))
+        scalar_sums = np.zeros((2, NSC))
         events, first_launch = 0, True
         for f in range(first, first + count, self.launch_photons):
             m = min(self.launch_photons, first + count - f)
-            e, first_launch = self._trace_checked(key, f, m, acc_buf, sc, first_launch)
+            e, first_launch = self._trace_checked(key, f, m, tally_buf, scalar_sums,
+                                                  first_launch)
             events += e
-        self.cl.enqueue_copy(self.queue, acc, acc_buf)
-        sums[:NSC], sums[NSC:2 * NSC], sums[2 * NSC] = sc[0], sc[1], events
+        self.cl.enqueue_copy(self.queue, tally, tally_buf)
+        scalars[:NSC], scalars[NSC:2 * NSC], scalars[2 * NSC] = (scalar_sums[0], scalar_sums[1],
+                                                                  events)
 
     def run(self, key, starts: np.ndarray, counts: np.ndarray):
-        """Yield (tal, rad, sc, events) of each batch, in order (views, valid until the next).
+        """Yield (spatial_tally, radiance_tally, scalar_sums, events) of each batch, in order
+        (views, valid until the next).
 
         Batch b + 1 is enqueued before batch b is handed over, so the device works while the
         caller accumulates.
@@ -292,25 +303,33 @@ class OpenCLBackend:
                     slot[0][:], slot[1][:], slot[2][:], done = 0.0, 0.0, 0, None
                 nxt = (b, slot, done)
             if pending is not None:
-                pb, (acc, sums, flag, *_), done = pending
+                pb, (tally, scalars, flag, *_), done = pending
                 if done is not None:
                     done.wait()
                 if flag[0]:
                     self._retrace(key, int(starts[pb]), int(counts[pb]), pending[1])
-                sc = np.stack([sums[:NSC], sums[NSC:2 * NSC]])
-                yield acc[:ns].reshape(NTAL, self.n_space), acc[ns:], sc, int(sums[2 * NSC])
+                scalar_sums = np.stack([scalars[:NSC], scalars[NSC:2 * NSC]])
+                yield (tally[:ns].reshape(NTAL, self.n_space), tally[ns:], scalar_sums,
+                       int(scalars[2 * NSC]))
             pending = nxt if b < len(starts) else None
 
-    def trace_paths(self, key, first: int, n: int) -> np.ndarray:
-        """(n, record_path, REC_LEN) records of the first collisions of photons first.. (tests).
+    def trace_paths(self, key, first: int, n: int):
+        """(paths, photon_scalars, events) of photons first .. first + n - 1 (tests), as
+        :meth:`scatterlib.tracer_numba.NumbaBackend.trace_paths` returns them.
 
-        Needs ``record_path > 0``; rows after a photon's last collision are NaN.
+        paths: (n, record_path, PATH_LEN), the first collisions (kernel_params.PATH_*
+        columns), NaN rows after a photon's last collision; photon_scalars: (n, NSC);
+        events: (n,) collisions. Needs ``record_path > 0``.
         """
         assert 0 < self.record_path and n <= self.launch_photons
-        path = np.full((n, self.record_path, REC_LEN), np.nan)
-        self.cl.enqueue_copy(self.queue, self.path_buf, path)
-        self._transport(key, first, n)
+        cl = self.cl
+        paths = np.full((n, self.record_path, PATH_LEN), np.nan)
+        paths_buf = cl.Buffer(self.ctx, cl.mem_flags.READ_WRITE | cl.mem_flags.COPY_HOST_PTR,
+                              hostbuf=paths)
+        self._transport(key, first, n, paths_buf)
         self._clear()
-        self.cl.enqueue_copy(self.queue, path, self.path_buf)
+        cl.enqueue_copy(self.queue, paths, paths_buf)
+        records = self.photon_records[:n]
+        cl.enqueue_copy(self.queue, records, self.photon_records_buf)
         self.queue.finish()
-        return path
+        return paths, records[:, :NSC].copy(), records[:, PH_EVENTS].astype(np.int64)

@@ -239,15 +239,16 @@ def main(argv=None) -> int:
                                                sort_keys=True) + "\n")
         print(f"check_bitwise: wrote {len(results)} fingerprints to {args.write}")
     if ref is not None:
-        problems = compare(ref["runs"], results, args.allow_new)
+        chosen = {n: ref["runs"][n] for n in names}  # --only narrows the reference too
+        problems = compare(chosen, results, args.allow_new)
         for line in problems:
             print(f"  DIFFERS {line}")
         n = sum(len(r["datasets"]) + len(r["attrs"]) + len(r["config"])
-                for r in ref["runs"].values())
+                for r in chosen.values())
         if problems:
             print(f"check_bitwise: {len(problems)} differences")
             return 1
-        print(f"check_bitwise: all {len(ref['runs'])} runs bitwise identical "
+        print(f"check_bitwise: all {len(chosen)} runs bitwise identical "
               f"({n} data sets, attributes and settings compared)")
     return 0
 

@@ -1,12 +1,13 @@
 """OpenCL backend: device handling, same random streams as numba, determinism, fixed point.
 
 - No OpenCL platform: a one-line error naming PoCL and how to install it (CLI too).
-- Same stream: photon i's first collisions (position, incoming direction, weight, bin) in the
-  OpenCL kernel equal a replay with the numba building blocks (rng, phase, frame): directions,
-  weights and bins bitwise, positions to 1e-13 (log may differ by an ulp between libms).
+- Same photons: with path recording on (numba's ``path`` argument, the kernel's RECORD_PATH)
+  both backends record the same collisions of the same photons: directions, weights and bins
+  bitwise, positions to 1e-13 (log may differ by an ulp between libms), per-photon
+  collisions exactly and scalars to 1e-12. No third copy of the transport loop.
 - Same seed as numba: every tally bin agrees to 1e-8 relative (only the 2^-32 fixed-point
-  rounding and ulp differences of log separate them); events equal; scalars to 1e-11
-  (one azimuth bin: see the comment in the test).
+  rounding and ulp differences of log separate them) and the same bins are non-empty; events
+  equal; scalars to 1e-11; with one phi bin and with the default 36 x 36 direction grid.
 - Same seed on OpenCL: bitwise identical output whatever the work-group or global size.
 - Fixed-point overflow guard: a launch whose bound is too large is retraced in halves.
 These are deterministic checks (fixed seeds), not statistical ones; the statistical agreement
@@ -15,12 +16,11 @@ of the two backends with different seeds is tests/test_opencl_chi2.py.
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 import pytest
 
 from scatterlib.errors import ScatterlibError
+from scatterlib.kernel_params import I_NPH
 from tests.conftest import opencl_available
 
 pytestmark = pytest.mark.opencl
@@ -70,100 +70,71 @@ def test_kernel_gets_every_index_constant():
 
     src = kernel_source()
     for name in dir(kp):
-        if name.startswith(("P_", "I_", "T_", "SC_", "SCENE_")) and isinstance(
+        if name.startswith(("P_", "I_", "T_", "SC_", "SCENE_", "PATH_")) and isinstance(
                 getattr(kp, name), int):
             assert f"#define {name} {getattr(kp, name)}\n" in src, name
     # the .cl file itself defines none of them: one source of truth
     body = KERNEL_PATH.read_text()
-    assert "#define P_" not in body and "#define T_" not in body
+    assert "#define P_" not in body and "#define T_" not in body and "#define PATH_" not in body
 
 
 # ---------------------------------------------------------------------------------------
-# same random stream as numba
+# same photons as numba: recorded paths
 
 
-def _replay_impl():
-    """Compile (once) the numba replay of a photon's first collisions."""
-    from numba import njit
-
-    from scatterlib.frame import random_azimuth, rotate
-    from scatterlib.kernel_params import (
-        I_ANALOG, I_SCENE, P_ALB, P_CUT2, P_G, SCENE_PENCIL,
-    )
-    from scatterlib.phase import hg_cos_sin
-    from scatterlib.rng import next_uniform, photon_stream
-    from scatterlib.tracer_numba import russian_roulette, source_direction, space_bin
-
-    @njit
-    def replay(key, photon, par, ipar, rec):
-        """The numba tracer's loop with its building blocks, recording each collision."""
-        st, gm = photon_stream(key, photon)
-        x = y = z = 0.0
-        st, ux, uy, uz = source_direction(st, gm, ipar[I_SCENE] == SCENE_PENCIL)
-        w = 1.0
-        for n in range(rec.shape[0]):
-            st, xi = next_uniform(st, gm)
-            d = -math.log(xi)
-            x += d * ux
-            y += d * uy
-            z += d * uz
-            if x * x + y * y + z * z >= par[P_CUT2]:
-                return
-            isp, _ = space_bin(x, y, z, par, ipar)
-            rec[n, 0], rec[n, 1], rec[n, 2] = x, y, z
-            rec[n, 3], rec[n, 4], rec[n, 5] = ux, uy, uz
-            rec[n, 6], rec[n, 7] = w, isp
-            if ipar[I_ANALOG] != 0:
-                st, xi = next_uniform(st, gm)
-                if xi >= par[P_ALB]:
-                    return
-            else:
-                w -= (1.0 - par[P_ALB]) * w
-            st, w = russian_roulette(st, gm, w, par)
-            if w <= 0.0:
-                return
-            st, xi = next_uniform(st, gm)
-            ct, stt = hg_cos_sin(xi, par[P_G])
-            st, cp, sp = random_azimuth(st, gm)
-            ux, uy, uz = rotate(ux, uy, uz, ct, stt, cp, sp)
-
-    return replay
-
-
-_REPLAY = []
-
-
-def replay(key, photon, par, ipar, k):
-    """First k collisions of one photon: x, y, z, ux, uy, uz, w, bin (NaN rows after the end)."""
-    if not _REPLAY:
-        _REPLAY.append(_replay_impl())
-    rec = np.full((k, 8), np.nan)
-    _REPLAY[0](key, np.int64(photon), par, ipar, rec)
-    return rec
+PATH_CASES = [  # (scene, g, albedo, weighting, estimator)
+    ("pencil", 0.9, 0.9, "implicit", "collision"),
+    ("pencil", -0.7, 0.5, "analog", "collision"),
+    ("pencil", -0.999, 0.99, "implicit", "track-length"),
+    ("point", 0.999, 0.3, "implicit", "collision"),
+    ("point", 0.0, 0.9, "analog", "track-length"),
+]
 
 
 @needs_device
-@pytest.mark.parametrize("scene,g,albedo,weighting", [
-    ("pencil", 0.9, 0.9, "implicit"), ("pencil", -0.7, 0.5, "analog"),
-    ("point", 0.999, 0.3, "implicit"), ("pencil", -0.999, 0.99, "implicit"),
-])
-def test_first_collisions_match_numba_stream(scene, g, albedo, weighting):
+@pytest.mark.parametrize("scene,g,albedo,weighting,estimator", PATH_CASES)
+def test_recorded_paths_match_numba(scene, g, albedo, weighting, estimator):
+    """Both backends trace the same photons (same seed and chunk) with path recording on;
+    every recorded collision must agree: incoming directions, weights, spatial bins and theta
+    bins bitwise, positions to 1e-13 relative (the free path's log may differ by an ulp
+    between math libraries; on PoCL both call the C library's log and agree to the bit), phi
+    bins bitwise wherever the positions agree to the bit; per photon the collision count
+    exactly and the scalars to 1e-12."""
     from scatterlib.config import make_config
-    from scatterlib.kernel_params import build_params
+    from scatterlib.kernel_params import (
+        PATH_DIRECTION, PATH_SPACE, PATH_UX, PATH_W, PATH_X, PATH_Z, build_params,
+    )
     from scatterlib.rng import run_key
+    from scatterlib.tracer_numba import NumbaBackend
     from scatterlib.tracer_opencl import OpenCLBackend
 
-    cfg = make_config(scene=scene, g=g, albedo=albedo, weighting=weighting, seed=77, chunk=3)
+    cfg = make_config(scene=scene, g=g, albedo=albedo, weighting=weighting,
+                      estimator=estimator, seed=77, chunk=3)
     par, ipar = build_params(cfg)
     key = np.uint64(run_key(cfg.seed, cfg.chunk))
-    k, first, n = 12, 1000, 64
-    ocl = OpenCLBackend(par, ipar, record_path=k).trace_paths(key, first, n)
-    ref = np.stack([replay(key, first + i, par, ipar, k) for i in range(n)])
-    assert np.array_equal(np.isnan(ocl), np.isnan(ref))
-    m = ~np.isnan(ref[..., 0])
-    assert m.sum() > n  # more than one collision per photon on average
-    np.testing.assert_array_equal(ocl[m][:, 3:], ref[m][:, 3:])  # direction, weight, bin
-    np.testing.assert_allclose(ocl[m][:, :3], ref[m][:, :3], rtol=1e-13, atol=1e-14)
+    k, first, n = 12, 1000, 200
+    nb_path, nb_scalars, nb_events = NumbaBackend(par, ipar, record_path=k).trace_paths(
+        key, first, n)
+    cl_path, cl_scalars, cl_events = OpenCLBackend(par, ipar, record_path=k).trace_paths(
+        key, first, n)
+    assert nb_path.shape == cl_path.shape == (n, k, nb_path.shape[2])
+    np.testing.assert_array_equal(cl_events, nb_events)
+    np.testing.assert_array_equal(np.isnan(cl_path), np.isnan(nb_path))
+    rows = ~np.isnan(nb_path[..., PATH_X])
+    assert rows.sum() > 2 * n  # more than two recorded collisions per photon on average
+    nb, cl = nb_path[rows], cl_path[rows]
+    np.testing.assert_array_equal(cl[:, PATH_UX:PATH_W + 1], nb[:, PATH_UX:PATH_W + 1])
+    np.testing.assert_array_equal(cl[:, PATH_SPACE], nb[:, PATH_SPACE])
+    np.testing.assert_allclose(cl[:, PATH_X:PATH_Z + 1], nb[:, PATH_X:PATH_Z + 1],
+                               rtol=1e-13, atol=1e-14)
+    nph = int(ipar[I_NPH])
+    nb_dir, cl_dir = nb[:, PATH_DIRECTION], cl[:, PATH_DIRECTION]
+    np.testing.assert_array_equal(cl_dir // nph, nb_dir // nph)  # theta bins (-1 stays -1)
+    same_position = np.all(cl[:, PATH_X:PATH_Z + 1] == nb[:, PATH_X:PATH_Z + 1], axis=1)
+    np.testing.assert_array_equal(cl_dir[same_position], nb_dir[same_position])
+    if scene == "pencil":  # the direction bins were really recorded
+        assert (nb_dir >= 0).sum() > n and len(np.unique(nb_dir)) > 5
+    np.testing.assert_allclose(cl_scalars, nb_scalars, rtol=1e-12, atol=1e-300)
 
 
 # ---------------------------------------------------------------------------------------
@@ -177,20 +148,15 @@ SAME_SEED = [
     dict(scene="point", g=0.0, albedo=0.9),
     dict(scene="point", g=0.9, albedo=0.5, estimator="track-length"),
 ]
+SMALL_GRID = {"n_rho": 6, "n_z": 10, "n_theta": 6, "n_phi": 1}
+DEFAULT_DIRECTION_GRID = {"n_rho": 6, "n_z": 10}  # n_theta, n_phi: the defaults, 36 x 36
 
 
-@needs_device
-@pytest.mark.parametrize("kw", SAME_SEED, ids=lambda kw: "-".join(map(str, kw.values())))
-def test_same_seed_same_tallies_as_numba(kw):
+def _assert_same_tallies(kw, grid, photons):
     from tests.conftest import simulate
 
-    # n_phi = 1: once-scattered pencil light lies exactly in the meridional plane (phi = 0
-    # or pi), where the phi bin is decided by the sign of a rounding residual, which an ulp
-    # of log flips; phi binning is covered statistically by test_opencl_chi2.py
-    grid = {"n_rho": 6, "n_z": 10, "n_theta": 6, "n_phi": 1} if kw["scene"] == "pencil" \
-        else {"n_r": 20, "r_max": 5.0}
-    nb = simulate(backend="numba", photons=3000, seed=13, grid=grid, **kw)
-    cl = simulate(backend="opencl", photons=3000, seed=13, grid=grid, **kw)
+    nb = simulate(backend="numba", photons=photons, seed=13, grid=grid, **kw)
+    cl = simulate(backend="opencl", photons=photons, seed=13, grid=grid, **kw)
     assert cl.attrs["events"] == nb.attrs["events"]
     assert "OpenCL" in cl.attrs["device"]
     for name in ("absorbed", "escaped", "absorbed_outside_grid", "mean_z", "mean_z2",
@@ -201,11 +167,35 @@ def test_same_seed_same_tallies_as_numba(kw):
     for name, t in nb.tallies.items():
         o = cl.tallies[name]
         assert np.abs(t.values).max() > 0, name
+        # the same bins have signal on both sides: a bin only one backend scores fails
+        np.testing.assert_array_equal(o.values != 0, t.values != 0, err_msg=name)
         scale = np.abs(t.values).max()
         np.testing.assert_allclose(o.values, t.values, rtol=1e-8, atol=1e-10 * scale,
                                    err_msg=name)
         np.testing.assert_allclose(o.errors, t.errors, rtol=1e-6, atol=1e-10 * scale,
                                    err_msg=name)
+    return nb
+
+
+@needs_device
+@pytest.mark.parametrize("kw", SAME_SEED, ids=lambda kw: "-".join(map(str, kw.values())))
+def test_same_seed_same_tallies_as_numba(kw):
+    grid = SMALL_GRID if kw["scene"] == "pencil" else {"n_r": 20, "r_max": 5.0}
+    _assert_same_tallies(kw, grid, 3000)
+
+
+@needs_device
+@pytest.mark.parametrize("kw", [SAME_SEED[0], SAME_SEED[2]],
+                         ids=lambda kw: "-".join(map(str, kw.values())))
+def test_same_seed_same_tallies_default_direction_grid(kw):
+    """The default 36 x 36 direction grid: every (theta, phi) bin, including phi bins 0 and
+    35 where once-scattered light lies in the meridional plane (its phi is decided by the
+    sign of a rounding residual), is scored by both backends or by neither."""
+    nb = _assert_same_tallies(kw, DEFAULT_DIRECTION_GRID, 3000)
+    rad = nb.tallies["radiance"].values
+    assert rad.shape[-2:] == (36, 36)
+    phi_scored = (rad != 0).any(axis=tuple(range(rad.ndim - 1)))
+    assert phi_scored.all()  # the comparison covers every phi bin
 
 
 # ---------------------------------------------------------------------------------------

@@ -1,5 +1,6 @@
-"""Same seed gives bitwise-identical tallies whatever the number of threads; distinct seeds
-and chunks give different (independent) photons."""
+"""Same seed gives bitwise-identical tallies whatever the number of threads or slices;
+distinct seeds and chunks give different (independent) photons; recording a photon's path
+(numba) does not change it."""
 
 import numpy as np
 import pytest
@@ -43,3 +44,25 @@ def test_slicing_batches_does_not_change_result(monkeypatch):
         assert np.array_equal(t.values, sliced.tallies[name].values), name
     assert whole.attrs["events"] == sliced.attrs["events"]
     assert whole.attrs["mean_r2"] == sliced.attrs["mean_r2"]
+
+
+def test_numba_path_recording_leaves_the_photons_unchanged():
+    """Path recording (tests/test_opencl.py compares the backends' recorded paths) changes no
+    photon: the collisions and scalars of recorded photons sum to those of the same photons
+    traced as a batch without recording (the batch sums photons in the same order)."""
+    from scatterlib.kernel_params import build_params
+    from scatterlib.rng import run_key
+    from scatterlib.tracer_numba import NumbaBackend
+
+    cfg = make_config(scene="pencil", g=0.8, albedo=0.9, seed=3)
+    par, ipar = build_params(cfg)
+    key = np.uint64(run_key(cfg.seed, cfg.chunk))
+    be = NumbaBackend(par, ipar, threads=1, record_path=5)
+    _, scalars, events = be.trace_paths(key, 40, 30)
+    tal, rad, sums, ev = next(be.run(key, np.array([40]), np.array([30])))
+    assert events.sum() == ev and (events > 5).any()
+    acc = np.zeros_like(sums)
+    for r in scalars:  # photon order, as trace_batches sums them: bitwise equal
+        acc[0] += r
+        acc[1] += r * r
+    assert acc.tobytes() == sums.tobytes()

@@ -1,18 +1,27 @@
 /* scatterlib transport kernel (OpenCL C 1.2, double precision).
  *
- * The OpenCL twin of scatterlib/tracer_numba.py: same random streams (SplitMix64, rng.py),
- * same cancellation-free Henyey-Greenstein sampler (phase.py), same azimuth and rotation
- * (frame.py), same implicit capture / roulette / analog absorption, estimators, cut-off
- * escape and per-photon scalars. Expressions are written in the same order as the numba code
- * and contraction into fused multiply-adds is off, so a photon's path is the numba path to
- * the last bit except where log/acos/atan2 differ by an ulp between the two math libraries.
+ * The mirror image of the numba tracer: scatterlib/rng.py, phase.py, frame.py and
+ * tracer_numba.py, function for function, under the same names and in the same order
+ * (table: docs/opencl.md, "Function table"; the one list of mirrored names is
+ * scatterlib/mirror.py, and tests/test_mirror.py fails when a name is missing on either
+ * side). Where numba returns the advanced random state, `state, x = f(state, gamma, ...)`,
+ * the twin takes `ulong *state`; results that numba returns as a tuple come back through
+ * pointers. Expressions are written in the same order as the numba code and contraction
+ * into fused multiply-adds is off, so a photon's path is the numba path to the last bit
+ * except where log/acos/atan2 differ by an ulp between the two math libraries.
+ *
+ * Code that only the OpenCL side has (build settings, parameters, fixed-point tallies, the
+ * kernel entry points) sits between two fence lines, an opening "==== OPENCL ONLY >>>" and a
+ * closing "==== <<< OPENCL ONLY", as MCX-CL's mcx_core.cl keeps its API-specific code
+ * apart, so that everything outside them reads as the numba code does; single OpenCL-only
+ * statements inside a mirrored function (the overflow bound) end in "OpenCL only: ...".
  *
  * The host prepends:
  *   - the index constants of scatterlib/kernel_params.py (opencl_defines()): P_*, I_*, T_*,
- *     SC_*, SCENE_*, NSC, NTAL;
+ *     SC_*, SCENE_*, PATH_*, NSC, NTAL;
  *   - FIXED_SCALE (tally units per unit weight), PH_BOUND, PH_EVENTS, PH_LEN (layout of the
  *     per-photon record), RECORD_PATH (0 in production; > 0 records the first collisions of
- *     each photon for the same-stream test), optionally FREE_PATH_LOG (see below).
+ *     each photon, as the numba tracer's `path` argument does), optionally FREE_PATH_LOG.
  *
  * Tallies are int64 fixed point, added with atom_add (cl_khr_int64_base_atomics): integer
  * addition is associative, so the sums do not depend on the work-group size or on the order
@@ -22,6 +31,8 @@
  * loop over photons (persistent threads): work-item k of a launch of
  * G work-items traces photons first + k, first + k + G, ...
  */
+
+/* ============================ OPENCL ONLY >>> build settings ============================ */
 #pragma OPENCL EXTENSION cl_khr_fp64 : enable
 #pragma OPENCL EXTENSION cl_khr_int64_base_atomics : enable
 #pragma OPENCL FP_CONTRACT OFF
@@ -44,293 +55,39 @@
 #define SQRT sqrt
 #define RINT rint
 #endif
-#define REC_LEN 8 /* x, y, z, ux, uy, uz (incoming), w (pre-collision), isp */
-
-#define GOLDEN 0x9E3779B97F4A7C15UL
-#define INV53 (1.0 / 9007199254740992.0)
-#define TWO_PI (2.0 * M_PI)
-
-/* Parameters copied once per work-item from par/ipar into private memory. */
-typedef struct {
-    double g, alb, cut2, rthr, rsurv, max1, zmin, d1, d2, dth, dph;
-    int scene, n1, n2, nth, nph, analog, track, unc;
-} Params;
-
-/* ---------------- random numbers (scatterlib/rng.py) ---------------- */
-
-inline ulong mix64(ulong z)
-{
-    z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9UL;
-    z = (z ^ (z >> 27)) * 0x94D049BB133111EBUL;
-    return z ^ (z >> 31);
-}
-
-inline ulong mix_gamma(ulong z)
-{
-    z = (z ^ (z >> 33)) * 0xFF51AFD7ED558CCDUL;
-    z = (z ^ (z >> 33)) * 0xC4CEB9FE1A85EC53UL;
-    return (z ^ (z >> 33)) | 1UL;
-}
-
-/* Uniform double in the open interval (0, 1); advances the stream. */
-inline double next_uniform(ulong *state, ulong gamma)
-{
-    *state += gamma;
-    ulong x = mix64(*state);
-    return ((double)(x >> 11) + 0.5) * INV53;
-}
-
-/* ---------------- Henyey-Greenstein (scatterlib/phase.py) ---------------- */
-
-inline void hg_cos_sin(double xi, double g, double *cos_t, double *sin_t)
-{
-    double d = (1.0 - g) * (1.0 - xi) + (1.0 + g) * xi;
-    double inv_d2 = 1.0 / (d * d);
-    double omm = 2.0 * (1.0 - g) * (1.0 - g) * (1.0 - xi) * ((1.0 + g) * xi + (1.0 - xi)) * inv_d2;
-    double opm = 2.0 * (1.0 + g) * (1.0 + g) * xi * ((1.0 - g) * (1.0 - xi) + xi) * inv_d2;
-    *cos_t = omm < opm ? 1.0 - omm : opm - 1.0;
-    *sin_t = SQRT(omm * opm);
-}
-
-/* ---------------- azimuth and rotation (scatterlib/frame.py) ---------------- */
-
-/* On x86 CPUs, clang's SLP vectoriser packs the two independent draws below into one
- * vector 64-bit multiply chain (vpmullq, 15 cycles latency against 3 for a scalar imul),
- * which made the whole kernel 18 % slower on PoCL. An empty asm that makes the second draw
- * appear to depend on the first keeps them scalar; it changes no value. */
+/* On x86 CPUs, clang's SLP vectoriser packs the two independent draws of random_azimuth
+ * into one vector 64-bit multiply chain (vpmullq, 15 cycles latency against 3 for a scalar
+ * imul), which made the whole kernel 18 % slower on PoCL. An empty asm that makes the second
+ * draw appear to depend on the first keeps them scalar; it changes no value. */
 #if defined(__x86_64__) && defined(__clang__)
 #define SERIAL_AFTER(v, dep) __asm__("" : "+r"(v) : "r"(dep))
 #else
 #define SERIAL_AFTER(v, dep)
 #endif
 
-inline void random_azimuth(ulong *state, ulong gamma, double *cos_p, double *sin_p)
-{
-    for (;;) {
-        ulong s1 = *state + gamma;
-        ulong x1 = mix64(s1);
-        ulong s2 = s1 + gamma;
-        SERIAL_AFTER(s2, x1);
-        *state = s2;
-        double a = ((double)(x1 >> 11) + 0.5) * INV53; /* = next_uniform(state, gamma) */
-        double b = ((double)(mix64(s2) >> 11) + 0.5) * INV53; /* and once more */
-        a = 2.0 * a - 1.0;
-        b = 2.0 * b - 1.0;
-        double q = a * a + b * b;
-        if (q < 1.0) {
-            *cos_p = (a * a - b * b) / q;
-            *sin_p = 2.0 * a * b / q;
-            return;
-        }
-    }
-}
+/* INLINE: PoCL's clang left scatter() and trace_photon() as calls, which cost 5-9 % of the
+ * collision rate (the direction and the random state then go through memory); forced
+ * inlining gives the code of one monolithic loop. score_collision, direction_bin and
+ * score_track stay plain `inline` (the compiler keeps them out of line, as it always did). */
+#if defined(__clang__)
+#define INLINE inline __attribute__((always_inline))
+#else
+#define INLINE inline
+#endif
 
-inline void rotate(double *ux, double *uy, double *uz,
-                   double cos_t, double sin_t, double cos_p, double sin_p)
-{
-    double x = *ux, y = *uy, z = *uz;
-    double sign = copysign(1.0, z);
-    double a = -1.0 / (sign + z);
-    double b = x * y * a;
-    double t1x = 1.0 + sign * x * x * a, t1y = sign * b, t1z = -sign * x;
-    double t2x = b, t2y = sign + y * y * a, t2z = -y;
-    double cp = cos_p * sin_t;
-    double sp = sin_p * sin_t;
-    double vx = cp * t1x + sp * t2x + cos_t * x;
-    double vy = cp * t1y + sp * t2y + cos_t * y;
-    double vz = cp * t1z + sp * t2z + cos_t * z;
-    double inv = 1.0 / SQRT(vx * vx + vy * vy + vz * vz);
-    *ux = vx * inv;
-    *uy = vy * inv;
-    *uz = vz * inv;
-}
+#define GOLDEN 0x9E3779B97F4A7C15UL
+#define INV53 (1.0 / 9007199254740992.0)
+#define TWO_PI (2.0 * M_PI)
 
-/* ---------------- tallies ---------------- */
+/* The numba side reads par[P_*] and ipar[I_*]; here they are copied once per work-item
+ * into private memory, under the lower-case names of the P_* and I_* constants. */
+typedef struct {
+    double g, alb, cut2, rthr, rsurv, max1, zmin, d1, d2, dth, dph;
+    int scene, n1, n2, nth, nph, analog, track, unc;
+    long n_space; /* rows of the spatial tally are n_space apart (numba: a 2-d array) */
+} Params;
 
-/* Add a value to an int64 fixed-point tally (round to nearest; zeros cost nothing). */
-inline void fx_add(__global long *p, double v)
-{
-    long q = (long)RINT(v * FIXED_SCALE);
-    if (q != 0)
-        atom_add((volatile __global long *)p, q);
-}
-
-/* Flat spatial bin of a position (-1 outside the grid) and its radius rho (pencil) or r. */
-inline int space_bin(double x, double y, double z, const Params *P, double *rad1)
-{
-    if (P->scene == SCENE_PENCIL) {
-        double zz = z - P->zmin;
-        double rho2 = x * x + y * y;
-        *rad1 = 0.0;
-        if (zz < 0.0 || rho2 >= P->max1 * P->max1)
-            return -1;
-        double fz = zz / P->d2;
-        if (fz >= (double)P->n2)
-            return -1;
-        int iz = (int)fz;
-        if (iz >= P->n2)
-            return -1;
-        double rho = SQRT(rho2);
-        int ir = (int)(rho / P->d1);
-        if (ir >= P->n1)
-            ir = P->n1 - 1;
-        *rad1 = rho;
-        return ir * P->n2 + iz;
-    }
-    double r = SQRT(x * x + y * y + z * z);
-    *rad1 = r;
-    if (r >= P->max1)
-        return -1;
-    int ir = (int)(r / P->d1);
-    if (ir >= P->n1)
-        ir = P->n1 - 1;
-    return ir;
-}
-
-inline int direction_bin(double x, double y, double rho, double ux, double uy, double uz,
-                         const Params *P)
-{
-    int it = (int)(acos(fmin(1.0, fmax(-1.0, uz))) / P->dth);
-    if (it >= P->nth)
-        it = P->nth - 1;
-    double phi = 0.0;
-    if (rho > 0.0) {
-        phi = atan2((uy * x - ux * y) / rho, (ux * x + uy * y) / rho);
-        if (phi < 0.0)
-            phi += TWO_PI;
-    }
-    int ip = (int)(phi / P->dph);
-    if (ip >= P->nph)
-        ip = P->nph - 1;
-    return it * P->nph + ip;
-}
-
-/* Collision estimator (sigma_t = 1): w to fluence, w u.n to irradiance, w to radiance. */
-inline void score_collision(double x, double y, double z, double ux, double uy, double uz,
-                            double w, int first, int isp, double rho, const Params *P,
-                            long nspace, __global long *tal, __global long *rad)
-{
-    int pencil = P->scene == SCENE_PENCIL;
-    if (P->track == 0) {
-        fx_add(tal + T_FLUENCE * nspace + isp, w);
-        if (first && pencil)
-            fx_add(tal + T_UNCOLLIDED * nspace + isp, w);
-    }
-    if (pencil) {
-        if (rho > 0.0)
-            fx_add(tal + T_IRR1 * nspace + isp, w * (ux * x + uy * y) / rho);
-        fx_add(tal + T_IRR2 * nspace + isp, w * uz);
-        if ((!first) || P->unc != 0) {
-            int idir = direction_bin(x, y, rho, ux, uy, uz, P);
-            fx_add(rad + (long)isp * (P->nth * P->nph) + idir, w);
-        }
-    } else {
-        fx_add(tal + T_IRR1 * nspace + isp, w * (ux * x + uy * y + uz * z) / rho);
-    }
-}
-
-/* Append the roots of a t^2 + b t + c = 0 lying in (0, tmax) to seg[n:]. */
-inline int add_roots(double a, double b, double c, double tmax, __global double *seg, int n)
-{
-    double disc = b * b - 4.0 * a * c;
-    if (disc <= 0.0)
-        return n;
-    double q = -0.5 * (b + copysign(SQRT(disc), b));
-    if (q == 0.0)
-        return n;
-    double t1 = q / a;
-    double t2 = c / q;
-    if (0.0 < t1 && t1 < tmax)
-        seg[n++] = t1;
-    if (0.0 < t2 && t2 < tmax)
-        seg[n++] = t2;
-    return n;
-}
-
-/* Track-length estimator of fluence; returns the sum of w x length it scored (overflow bound). */
-inline double score_track(double x, double y, double z, double ux, double uy, double uz,
-                          double d, double w, int first, const Params *P, long nspace,
-                          __global long *tal, __global double *seg)
-{
-    int pencil = P->scene == SCENE_PENCIL;
-    double rmax = P->max1;
-    double a, b, c0, z1 = 0.0;
-    if (pencil) {
-        z1 = z + d * uz;
-        double zmax = P->zmin + P->n2 * P->d2;
-        if ((z < P->zmin && z1 < P->zmin) || (z >= zmax && z1 >= zmax))
-            return 0.0;
-        a = ux * ux + uy * uy;
-        b = 2.0 * (x * ux + y * uy);
-        c0 = x * x + y * y;
-    } else {
-        a = 1.0;
-        b = 2.0 * (x * ux + y * uy + z * uz);
-        c0 = x * x + y * y + z * z;
-    }
-    double tmin = 0.0;
-    if (a > 0.0)
-        tmin = fmin(fmax(-b / (2.0 * a), 0.0), d);
-    double q_lo = a * tmin * tmin + b * tmin + c0;
-    if (q_lo >= rmax * rmax)
-        return 0.0;
-    double q_hi = fmax(c0, a * d * d + b * d + c0);
-    int n = 0;
-    seg[n++] = 0.0;
-    if (a > 0.0) {
-        int k0 = max(1, (int)(SQRT(fmax(q_lo, 0.0)) / P->d1));
-        int k1 = min(P->n1, (int)(SQRT(q_hi) / P->d1) + 1);
-        for (int k = k0; k <= k1; k++) {
-            double re = k * P->d1;
-            n = add_roots(a, b, c0 - re * re, d, seg, n);
-        }
-    }
-    if (pencil && uz != 0.0) {
-        double zlo = fmin(z, z1) - P->zmin;
-        double zhi = fmax(z, z1) - P->zmin;
-        int k0 = max(0, (int)(zlo / P->d2));
-        int k1 = min(P->n2, (int)(zhi / P->d2) + 1);
-        for (int k = k0; k <= k1; k++) {
-            double t = (P->zmin + k * P->d2 - z) / uz;
-            if (0.0 < t && t < d)
-                seg[n++] = t;
-        }
-    }
-    seg[n++] = d;
-    for (int i = 1; i < n; i++) { /* insertion sort; n is at most a few hundred */
-        double v = seg[i];
-        int j = i - 1;
-        while (j >= 0 && seg[j] > v) {
-            seg[j + 1] = seg[j];
-            j--;
-        }
-        seg[j + 1] = v;
-    }
-    double scored = 0.0;
-    for (int i = 0; i < n - 1; i++) {
-        double length = seg[i + 1] - seg[i];
-        if (length <= 0.0)
-            continue;
-        double tm = 0.5 * (seg[i] + seg[i + 1]);
-        double unused;
-        int isp = space_bin(x + tm * ux, y + tm * uy, z + tm * uz, P, &unused);
-        if (isp >= 0) {
-            fx_add(tal + T_FLUENCE * nspace + isp, w * length);
-            if (first && pencil)
-                fx_add(tal + T_UNCOLLIDED * nspace + isp, w * length);
-            scored += w * length;
-        }
-    }
-    return scored;
-}
-
-/* ---------------- the transport kernel ---------------- */
-
-__kernel void transport(ulong key, long first_photon, long n_photons,
-                        __global const double *par, __global const long *ipar,
-                        __global long *tal, __global double *phot,
-                        __global double *seg_scratch, int seg_len,
-                        __global double *path)
+INLINE Params load_params(__global const double *par, __global const long *ipar)
 {
     Params P;
     P.g = par[P_G];
@@ -352,135 +109,529 @@ __kernel void transport(ulong key, long first_photon, long n_photons,
     P.analog = ipar[I_ANALOG] != 0;
     P.track = ipar[I_TRACK] != 0;
     P.unc = ipar[I_UNC] != 0;
-    const long nspace = (long)P.n1 * P.n2;
-    __global long *rad = tal + NTAL * nspace; /* radiance follows the NTAL spatial rows */
-    const int pencil = P.scene == SCENE_PENCIL;
-    const double g = P.g, alb = P.alb;
-    __global double *seg = seg_scratch + (long)get_global_id(0) * seg_len;
+    P.n_space = (long)P.n1 * P.n2;
+    return P;
+}
 
-    for (long i = get_global_id(0); i < n_photons; i += get_global_size(0)) {
-        ulong base = key + (ulong)(first_photon + i) * GOLDEN;
-        ulong st = mix64(base);
-        ulong gm = mix_gamma(base + GOLDEN);
-        double x = 0.0, y = 0.0, z = 0.0, ux, uy, uz;
-        if (pencil) {
-            ux = 0.0;
-            uy = 0.0;
-            uz = 1.0;
-        } else {
-            double xi = next_uniform(&st, gm);
-            uz = 2.0 * xi - 1.0;
-            double cp, sp;
-            random_azimuth(&st, gm, &cp, &sp);
-            double s = SQRT((1.0 - uz) * (1.0 + uz));
-            ux = s * cp;
-            uy = s * sp;
+/* Fixed-point tallies: where numba writes `tally[row, i] += v`, the twin calls
+ * fixed_point_add(tally + row * n_space + i, v), which adds round(v * FIXED_SCALE) to an
+ * int64 bin (round to nearest; zeros cost nothing). */
+inline void fixed_point_add(__global long *bin, double value)
+{
+    long q = (long)RINT(value * FIXED_SCALE);
+    if (q != 0)
+        atom_add((volatile __global long *)bin, q);
+}
+/* ============================ <<< OPENCL ONLY ============================ */
+
+/* ---------------- random streams (scatterlib/rng.py) ---------------- */
+
+INLINE ulong mix64(ulong z)
+{
+    z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9UL;
+    z = (z ^ (z >> 27)) * 0x94D049BB133111EBUL;
+    return z ^ (z >> 31);
+}
+
+INLINE ulong mix_gamma(ulong z)
+{
+    z = (z ^ (z >> 33)) * 0xFF51AFD7ED558CCDUL;
+    z = (z ^ (z >> 33)) * 0xC4CEB9FE1A85EC53UL;
+    return (z ^ (z >> 33)) | 1UL;
+}
+
+/* The (state, gamma) of photon number `photon` of the run with `key`. */
+INLINE void photon_stream(ulong key, ulong photon, ulong *state, ulong *gamma)
+{
+    ulong base = key + photon * GOLDEN;
+    *state = mix64(base);
+    *gamma = mix_gamma(base + GOLDEN);
+}
+
+/* Uniform double in the open interval (0, 1); advances the stream. */
+INLINE double next_uniform(ulong *state, ulong gamma)
+{
+    *state += gamma;
+    ulong x = mix64(*state);
+    return ((double)(x >> 11) + 0.5) * INV53;
+}
+
+/* ---------------- Henyey-Greenstein sampler (scatterlib/phase.py) ---------------- */
+
+/* (1 - mu, 1 + mu) of a Henyey-Greenstein cosine from a uniform xi (cancellation-free). */
+INLINE void hg_sample(double xi, double g, double *one_minus_mu, double *one_plus_mu)
+{
+    double d = (1.0 - g) * (1.0 - xi) + (1.0 + g) * xi;
+    double inv_d2 = 1.0 / (d * d);
+    *one_minus_mu = 2.0 * (1.0 - g) * (1.0 - g) * (1.0 - xi) * ((1.0 + g) * xi + (1.0 - xi)) * inv_d2;
+    *one_plus_mu = 2.0 * (1.0 + g) * (1.0 + g) * xi * ((1.0 - g) * (1.0 - xi) + xi) * inv_d2;
+}
+
+/* (cos theta, sin theta) of a sampled HG deflection, each from its accurate side. */
+INLINE void hg_cos_sin(double xi, double g, double *cos_t, double *sin_t)
+{
+    double omm, opm;
+    hg_sample(xi, g, &omm, &opm);
+    *cos_t = omm < opm ? 1.0 - omm : opm - 1.0;
+    *sin_t = SQRT(omm * opm);
+}
+
+/* ---------------- azimuth and rotation (scatterlib/frame.py) ---------------- */
+
+/* (cos phi, sin phi) of a uniform azimuth from a point uniform in the unit disk. */
+INLINE void random_azimuth(ulong *state, ulong gamma, double *cos_p, double *sin_p)
+{
+    for (;;) {
+        /* a = next_uniform(state, gamma); b = next_uniform(state, gamma), written out so
+         * that SERIAL_AFTER can hold the second draw back (OpenCL only: speed, see above) */
+        ulong s1 = *state + gamma;
+        ulong x1 = mix64(s1);
+        ulong s2 = s1 + gamma;
+        SERIAL_AFTER(s2, x1);
+        *state = s2;
+        double a = ((double)(x1 >> 11) + 0.5) * INV53;
+        double b = ((double)(mix64(s2) >> 11) + 0.5) * INV53;
+        a = 2.0 * a - 1.0;
+        b = 2.0 * b - 1.0;
+        double q = a * a + b * b;
+        if (q < 1.0) {
+            *cos_p = (a * a - b * b) / q;
+            *sin_p = 2.0 * a * b / q;
+            return;
         }
-        double w = 1.0;
-        int first = 1;
-        double a_abs = 0.0, a_esc = 0.0, a_out = 0.0, a_z = 0.0, a_z2 = 0.0;
-        double a_rho2 = 0.0, a_r2 = 0.0, bound = 0.0;
-        long events = 0;
-        for (;;) {
-            double d = -FREE_PATH_LOG(next_uniform(&st, gm));
-            if (P.track)
-                bound += score_track(x, y, z, ux, uy, uz, d, w, first, &P, nspace, tal, seg);
-            x += d * ux;
-            y += d * uy;
-            z += d * uz;
-            double r2 = x * x + y * y + z * z;
-            if (r2 >= P.cut2) {
-                a_esc += w;
-                break;
-            }
-            events++;
-            double rho;
-            int isp = space_bin(x, y, z, &P, &rho);
+    }
+}
+
+/* Turn unit vector u by polar angle (cos_t, sin_t) and azimuth (cos_p, sin_p) about itself. */
+INLINE void rotate(double *ux, double *uy, double *uz,
+                   double cos_t, double sin_t, double cos_p, double sin_p)
+{
+    double x = *ux, y = *uy, z = *uz;
+    double sign = copysign(1.0, z);
+    double a = -1.0 / (sign + z);
+    double b = x * y * a;
+    double t1x = 1.0 + sign * x * x * a, t1y = sign * b, t1z = -sign * x;
+    double t2x = b, t2y = sign + y * y * a, t2z = -y;
+    double cp = cos_p * sin_t;
+    double sp = sin_p * sin_t;
+    double vx = cp * t1x + sp * t2x + cos_t * x;
+    double vy = cp * t1y + sp * t2y + cos_t * y;
+    double vz = cp * t1z + sp * t2z + cos_t * z;
+    double inv = 1.0 / SQRT(vx * vx + vy * vy + vz * vz);
+    *ux = vx * inv;
+    *uy = vy * inv;
+    *uz = vz * inv;
+}
+
+/* ---------------- the tracer (scatterlib/tracer_numba.py) ---------------- */
+
+/* Flat spatial bin of a position (-1 outside the grid); *radius = rho (pencil; 0 outside
+ * the grid) or r (point). */
+INLINE int space_bin(double x, double y, double z, const Params *P, double *radius)
+{
+    if (P->scene == SCENE_PENCIL) {
+        double zz = z - P->zmin;
+        double rho2 = x * x + y * y;
+        *radius = 0.0;
+        if (zz < 0.0 || rho2 >= P->max1 * P->max1)
+            return -1;
+        double fz = zz / P->d2;
+        if (fz >= (double)P->n2) /* OpenCL only: (int) of a huge double is undefined */
+            return -1;
+        int iz = (int)fz;
+        if (iz >= P->n2)
+            return -1;
+        double rho = SQRT(rho2);
+        int ir = (int)(rho / P->d1);
+        if (ir >= P->n1)
+            ir = P->n1 - 1;
+        *radius = rho;
+        return ir * P->n2 + iz;
+    }
+    double r = SQRT(x * x + y * y + z * z);
+    *radius = r;
+    if (r >= P->max1)
+        return -1;
+    int ir = (int)(r / P->d1);
+    if (ir >= P->n1)
+        ir = P->n1 - 1;
+    return ir;
+}
+
+/* Flat (theta, phi) bin of a direction; phi measured from the local radial direction. */
+inline int direction_bin(double x, double y, double rho, double ux, double uy, double uz,
+                         const Params *P)
+{
+    int it = (int)(acos(fmin(1.0, fmax(-1.0, uz))) / P->dth);
+    if (it >= P->nth)
+        it = P->nth - 1;
+    double phi = 0.0;
+    if (rho > 0.0) {
+        phi = atan2((uy * x - ux * y) / rho, (ux * x + uy * y) / rho);
+        if (phi < 0.0)
+            phi += TWO_PI;
+    }
+    int ip = (int)(phi / P->dph);
+    if (ip >= P->nph)
+        ip = P->nph - 1;
+    return it * P->nph + ip;
+}
+
+/* Collision estimator (sigma_t = 1): add the weight arriving at a collision to fluence,
+ * weight u.n to irradiance and weight to the radiance bin of the incoming direction. */
+inline void score_collision(double x, double y, double z, double ux, double uy, double uz,
+                            double weight, int uncollided, int space_index, double rho,
+                            const Params *P, __global long *spatial_tally,
+                            __global long *radiance_tally)
+{
+    const long ns = P->n_space;
+    int pencil = P->scene == SCENE_PENCIL;
+    if (P->track == 0) {
+        fixed_point_add(spatial_tally + T_FLUENCE * ns + space_index, weight);
+        if (uncollided && pencil)
+            fixed_point_add(spatial_tally + T_UNCOLLIDED * ns + space_index, weight);
+    }
+    if (pencil) {
+        if (rho > 0.0)
+            fixed_point_add(spatial_tally + T_IRR1 * ns + space_index,
+                            weight * (ux * x + uy * y) / rho);
+        fixed_point_add(spatial_tally + T_IRR2 * ns + space_index, weight * uz);
+        if ((!uncollided) || P->unc != 0) {
+            int direction_index = direction_bin(x, y, rho, ux, uy, uz, P);
+            fixed_point_add(radiance_tally + (long)space_index * (P->nth * P->nph)
+                            + direction_index, weight);
+        }
+    } else {
+        fixed_point_add(spatial_tally + T_IRR1 * ns + space_index,
+                        weight * (ux * x + uy * y + uz * z) / rho);
+    }
+}
+
+/* Append the roots of a t^2 + b t + c = 0 lying in (0, tmax) to crossings[n_crossings:];
+ * returns the new count. */
+INLINE int add_roots(double a, double b, double c, double tmax, __global double *crossings,
+                     int n_crossings)
+{
+    double disc = b * b - 4.0 * a * c;
+    if (disc <= 0.0)
+        return n_crossings;
+    double q = -0.5 * (b + copysign(SQRT(disc), b));
+    if (q == 0.0)
+        return n_crossings;
+    double t1 = q / a;
+    double t2 = c / q;
+    if (0.0 < t1 && t1 < tmax)
+        crossings[n_crossings++] = t1;
+    if (0.0 < t2 && t2 < tmax)
+        crossings[n_crossings++] = t2;
+    return n_crossings;
+}
+
+/* Track-length estimator of fluence: add weight x (length of the flight inside each bin).
+ * OpenCL only: returns the sum of weight x length it scored (the overflow bound). */
+inline double score_track(double x, double y, double z, double ux, double uy, double uz,
+                          double free_path, double weight, int uncollided, const Params *P,
+                          __global long *spatial_tally, __global double *crossings)
+{
+    const long ns = P->n_space;
+    int pencil = P->scene == SCENE_PENCIL;
+    double rmax = P->max1;
+    double a, b, c0, z1 = 0.0;
+    /* The flight's quadratic |x_perp + t u_perp|^2 = a t^2 + b t + c0 (axis or origin) */
+    if (pencil) {
+        z1 = z + free_path * uz;
+        double zmax = P->zmin + P->n2 * P->d2;
+        if ((z < P->zmin && z1 < P->zmin) || (z >= zmax && z1 >= zmax))
+            return 0.0;
+        a = ux * ux + uy * uy;
+        b = 2.0 * (x * ux + y * uy);
+        c0 = x * x + y * y;
+    } else {
+        a = 1.0;
+        b = 2.0 * (x * ux + y * uy + z * uz);
+        c0 = x * x + y * y + z * z;
+    }
+    /* Closest approach to the axis (pencil) or the origin (point) along the flight */
+    double tmin = 0.0;
+    if (a > 0.0)
+        tmin = fmin(fmax(-b / (2.0 * a), 0.0), free_path);
+    double q_lo = a * tmin * tmin + b * tmin + c0;
+    if (q_lo >= rmax * rmax)
+        return 0.0;
+    double q_hi = fmax(c0, a * free_path * free_path + b * free_path + c0);
+    /* Crossings: the flight's two ends and every bin boundary in between */
+    int n = 0;
+    crossings[n++] = 0.0;
+    if (a > 0.0) { /* only the edges between the flight's smallest and largest radius */
+        int k0 = max(1, (int)(SQRT(fmax(q_lo, 0.0)) / P->d1));
+        int k1 = min(P->n1, (int)(SQRT(q_hi) / P->d1) + 1);
+        for (int k = k0; k <= k1; k++) {
+            double re = k * P->d1;
+            n = add_roots(a, b, c0 - re * re, free_path, crossings, n);
+        }
+    }
+    if (pencil && uz != 0.0) { /* only the planes between the flight's two ends */
+        double zlo = fmin(z, z1) - P->zmin;
+        double zhi = fmax(z, z1) - P->zmin;
+        int k0 = max(0, (int)(zlo / P->d2));
+        int k1 = min(P->n2, (int)(zhi / P->d2) + 1);
+        for (int k = k0; k <= k1; k++) {
+            double t = (P->zmin + k * P->d2 - z) / uz;
+            if (0.0 < t && t < free_path)
+                crossings[n++] = t;
+        }
+    }
+    crossings[n++] = free_path;
+    /* Sort the crossings (insertion sort; n is at most a few hundred) */
+    for (int i = 1; i < n; i++) {
+        double v = crossings[i];
+        int j = i - 1;
+        while (j >= 0 && crossings[j] > v) {
+            crossings[j + 1] = crossings[j];
+            j--;
+        }
+        crossings[j + 1] = v;
+    }
+    /* Score each piece's length in the bin of its midpoint */
+    double scored = 0.0; /* OpenCL only: overflow bound */
+    for (int i = 0; i < n - 1; i++) {
+        double length = crossings[i + 1] - crossings[i];
+        if (length <= 0.0)
+            continue;
+        double tm = 0.5 * (crossings[i] + crossings[i + 1]);
+        double unused;
+        int space_index = space_bin(x + tm * ux, y + tm * uy, z + tm * uz, P, &unused);
+        if (space_index >= 0) {
+            fixed_point_add(spatial_tally + T_FLUENCE * ns + space_index, weight * length);
+            if (uncollided && pencil)
+                fixed_point_add(spatial_tally + T_UNCOLLIDED * ns + space_index,
+                                weight * length);
+            scored += weight * length; /* OpenCL only: overflow bound */
+        }
+    }
+    return scored;
+}
+
+/* Weight absorbed at a collision: analog absorption takes all the weight with probability
+ * 1 - albedo (one draw); implicit capture takes (1 - albedo) x weight. */
+INLINE double absorbed_weight(ulong *state, ulong gamma, double weight, int analog,
+                              double albedo)
+{
+    if (analog) {
+        double xi = next_uniform(state, gamma);
+        return xi >= albedo ? weight : 0.0;
+    }
+    return (1.0 - albedo) * weight;
+}
+
+/* Below the threshold a photon survives with probability p_surv and weight w / p_surv, else
+ * its weight becomes 0 (unbiased); returns the new weight. Weight 0 (albedo 0) stays 0. */
+INLINE double russian_roulette(ulong *state, ulong gamma, double weight, const Params *P)
+{
+    if (weight < P->rthr && weight > 0.0) {
+        double xi = next_uniform(state, gamma);
+        weight = xi < P->rsurv ? weight / P->rsurv : 0.0;
+    }
+    return weight;
+}
+
+/* Direction of a new photon: +z for the pencil beam, isotropic for the point source. */
+INLINE void source_direction(ulong *state, ulong gamma, int pencil,
+                             double *ux, double *uy, double *uz)
+{
+    if (pencil) {
+        *ux = 0.0;
+        *uy = 0.0;
+        *uz = 1.0;
+        return;
+    }
+    double xi = next_uniform(state, gamma);
+    double z = 2.0 * xi - 1.0;
+    double cos_p, sin_p;
+    random_azimuth(state, gamma, &cos_p, &sin_p);
+    double s = SQRT((1.0 - z) * (1.0 + z));
+    *ux = s * cos_p;
+    *uy = s * sin_p;
+    *uz = z;
+}
+
+/* Direction after a scattering: HG polar angle, uniform azimuth, rotation. */
+INLINE void scatter(ulong *state, ulong gamma, double *ux, double *uy, double *uz, double g)
+{
+    double xi = next_uniform(state, gamma);
+    double cos_t, sin_t;
+    hg_cos_sin(xi, g, &cos_t, &sin_t);
+    double cos_p, sin_p;
+    random_azimuth(state, gamma, &cos_p, &sin_p);
+    rotate(ux, uy, uz, cos_t, sin_t, cos_p, sin_p);
+}
+
+/* Write collision number `events` (from 1) into row events - 1 of `path` (RECORD_PATH rows;
+ * later ones are dropped): position, incoming direction and weight, spatial bin, direction
+ * bin (pencil inside the grid; else -1). Called only when RECORD_PATH > 0. */
+INLINE void record_collision(__global double *path, long events, double x, double y,
+                             double z, double ux, double uy, double uz, double weight,
+                             int space_index, double rho, const Params *P)
+{
+    if (events > RECORD_PATH)
+        return;
+    __global double *row = path + (events - 1) * PATH_LEN;
+    row[PATH_X] = x;
+    row[PATH_Y] = y;
+    row[PATH_Z] = z;
+    row[PATH_UX] = ux;
+    row[PATH_UY] = uy;
+    row[PATH_UZ] = uz;
+    row[PATH_W] = weight;
+    row[PATH_SPACE] = (double)space_index;
+    int direction_index = -1;
+    if (P->scene == SCENE_PENCIL && space_index >= 0)
+        direction_index = direction_bin(x, y, rho, ux, uy, uz, P);
+    row[PATH_DIRECTION] = (double)direction_index;
+}
+
+/* Follow one photon to absorption, roulette or escape, scoring into the tallies. Writes the
+ * photon's scalars (SC_*; OpenCL only: and its overflow bound, PH_BOUND) into
+ * photon_scalars and returns its number of collisions. */
+INLINE long trace_photon(ulong key, ulong photon, const Params *P,
+                         __global long *spatial_tally, __global long *radiance_tally,
+                         __global double *crossings, __global double *photon_scalars,
+                         __global double *path)
+{
+    /* Start the photon: its own random stream, at the origin, source direction */
+    ulong state, gamma;
+    photon_stream(key, photon, &state, &gamma);
+    const double g = P->g;
+    const double albedo = P->alb;
+    const int analog = P->analog;
+    const int track = P->track;
+    double x = 0.0, y = 0.0, z = 0.0, ux, uy, uz;
+    source_direction(&state, gamma, P->scene == SCENE_PENCIL, &ux, &uy, &uz);
+    double weight = 1.0;
+    int uncollided = 1;
+    double a_abs = 0.0, a_esc = 0.0, a_out = 0.0, a_z = 0.0, a_z2 = 0.0;
+    double a_rho2 = 0.0, a_r2 = 0.0;
+    double bound = 0.0; /* OpenCL only: overflow bound */
+    long events = 0;
+    for (;;) {
+        /* Sample the free path: d = -ln(xi), exponential in mean free paths (sigma_t = 1) */
+        double free_path = -FREE_PATH_LOG(next_uniform(&state, gamma));
+        /* Track-length estimator: score the whole flight before moving */
+        if (track)
+            bound += score_track(x, y, z, ux, uy, uz, free_path, weight, uncollided, P,
+                                 spatial_tally, crossings);
+        /* Move to the next collision; escape test at the cut-off sphere */
+        x += free_path * ux;
+        y += free_path * uy;
+        z += free_path * uz;
+        double r2 = x * x + y * y + z * z;
+        if (r2 >= P->cut2) {
+            a_esc += weight;
+            break;
+        }
+        events++;
+        /* Collision: find its spatial bin; record it (tests only: RECORD_PATH is 0 otherwise) */
+        double rho;
+        int space_index = space_bin(x, y, z, P, &rho);
 #if RECORD_PATH > 0
-            if (events <= RECORD_PATH) {
-                __global double *rec = path + ((i * RECORD_PATH) + events - 1) * REC_LEN;
-                rec[0] = x; rec[1] = y; rec[2] = z;
-                rec[3] = ux; rec[4] = uy; rec[5] = uz;
-                rec[6] = w; rec[7] = (double)isp;
-            }
+        record_collision(path, events, x, y, z, ux, uy, uz, weight, space_index, rho, P);
 #endif
-            if (isp >= 0) {
-                score_collision(x, y, z, ux, uy, uz, w, first, isp, rho, &P, nspace, tal, rad);
-                bound += w;
-            }
-            double absorbed;
-            if (P.analog) {
-                double xi = next_uniform(&st, gm);
-                absorbed = xi >= alb ? w : 0.0;
-            } else {
-                absorbed = (1.0 - alb) * w;
-            }
-            if (absorbed > 0.0) {
-                a_abs += absorbed;
-                if (isp < 0)
-                    a_out += absorbed;
-                a_z += absorbed * z;
-                a_z2 += absorbed * z * z;
-                a_rho2 += absorbed * (x * x + y * y);
-                a_r2 += absorbed * r2;
-                if (P.analog)
-                    break;
-                w -= absorbed;
-            }
-            if (w < P.rthr) { /* Russian roulette (unbiased); w == 0 when albedo == 0 */
-                if (w <= 0.0)
-                    break;
-                if (next_uniform(&st, gm) >= P.rsurv)
-                    break;
-                w /= P.rsurv;
-            }
-            double cos_t, sin_t, cp, sp;
-            hg_cos_sin(next_uniform(&st, gm), g, &cos_t, &sin_t);
-            random_azimuth(&st, gm, &cp, &sp);
-            rotate(&ux, &uy, &uz, cos_t, sin_t, cp, sp);
-            first = 0;
+        /* Collision estimator: score the weight arriving at the collision */
+        if (space_index >= 0) {
+            score_collision(x, y, z, ux, uy, uz, weight, uncollided, space_index, rho, P,
+                            spatial_tally, radiance_tally);
+            bound += weight; /* OpenCL only: overflow bound */
         }
-        __global double *out = phot + i * PH_LEN;
-        out[SC_ABS] = a_abs;
-        out[SC_ESC] = a_esc;
-        out[SC_OUT] = a_out;
-        out[SC_Z] = a_z;
-        out[SC_Z2] = a_z2;
-        out[SC_RHO2] = a_rho2;
-        out[SC_R2] = a_r2;
-        out[PH_BOUND] = bound;
-        out[PH_EVENTS] = (double)events;
+        /* Absorption: analog (all or nothing) or implicit capture; score its moments */
+        double absorbed = absorbed_weight(&state, gamma, weight, analog, albedo);
+        if (absorbed > 0.0) {
+            a_abs += absorbed;
+            if (space_index < 0)
+                a_out += absorbed;
+            a_z += absorbed * z;
+            a_z2 += absorbed * z * z;
+            a_rho2 += absorbed * (x * x + y * y);
+            a_r2 += absorbed * r2;
+            if (analog)
+                break;
+            weight -= absorbed;
+        }
+        /* Russian roulette below the weight threshold (ends the photon at weight 0) */
+        weight = russian_roulette(&state, gamma, weight, P);
+        if (weight <= 0.0)
+            break;
+        /* Scatter: sample the HG deflection and a uniform azimuth, rotate the direction */
+        scatter(&state, gamma, &ux, &uy, &uz, g);
+        uncollided = 0;
+    }
+    /* The photon's scalars */
+    photon_scalars[SC_ABS] = a_abs;
+    photon_scalars[SC_ESC] = a_esc;
+    photon_scalars[SC_OUT] = a_out;
+    photon_scalars[SC_Z] = a_z;
+    photon_scalars[SC_Z2] = a_z2;
+    photon_scalars[SC_RHO2] = a_rho2;
+    photon_scalars[SC_R2] = a_r2;
+    photon_scalars[PH_BOUND] = bound; /* OpenCL only: overflow bound */
+    return events;
+}
+
+/* ============================ OPENCL ONLY >>> kernel entry points ============================ */
+
+/* Trace photons first_photon .. first_photon + n_photons - 1 (numba: trace_batches). Photon
+ * i of the launch writes its scalars, overflow bound and collisions to photon_records[i]
+ * (PH_LEN doubles) and, when RECORD_PATH > 0, its first collisions to paths[i]
+ * (RECORD_PATH x PATH_LEN doubles). fixed_tally holds the NTAL spatial rows, then the
+ * radiance bins. */
+__kernel void transport(ulong key, long first_photon, long n_photons,
+                        __global const double *par, __global const long *ipar,
+                        __global long *fixed_tally, __global double *photon_records,
+                        __global double *crossings_scratch, int crossings_len,
+                        __global double *paths)
+{
+    const Params P = load_params(par, ipar);
+    __global long *spatial_tally = fixed_tally;
+    __global long *radiance_tally = fixed_tally + NTAL * P.n_space;
+    __global double *crossings = crossings_scratch + (long)get_global_id(0) * crossings_len;
+    for (long i = get_global_id(0); i < n_photons; i += get_global_size(0)) {
+        __global double *photon_scalars = photon_records + i * PH_LEN;
+        long events = trace_photon(key, (ulong)(first_photon + i), &P, spatial_tally,
+                                   radiance_tally, crossings, photon_scalars,
+                                   paths + i * (RECORD_PATH * PATH_LEN));
+        photon_scalars[PH_EVENTS] = (double)events;
     }
 }
 
 /* After each launch: add the launch's fixed-point sums to the batch's float64 sums (first
  * launch of a batch: set them) and clear the fixed-point buffer for the next launch. */
-__kernel void fold(__global long *acc_i, __global double *acc_f, int first_launch)
+__kernel void fold(__global long *fixed_tally, __global double *batch_tally, int first_launch)
 {
     size_t j = get_global_id(0);
-    double v = (double)acc_i[j] * (1.0 / FIXED_SCALE);
-    acc_f[j] = first_launch ? v : acc_f[j] + v;
-    acc_i[j] = 0;
+    double v = (double)fixed_tally[j] * (1.0 / FIXED_SCALE);
+    batch_tally[j] = first_launch ? v : batch_tally[j] + v;
+    fixed_tally[j] = 0;
 }
 
 /* After each launch (one work-item): add the launch's per-photon records to the batch's
- * scalar sums in photon order, as the numba tracer does (sums[q] += v, sums[NSC + q] += v*v;
- * sums[2 NSC] = collisions), and raise *flag if the launch's overflow bound reached
- * bound_limit (the host then traces the batch again in smaller launches). */
-__kernel void reduce_photons(__global const double *phot, long n, __global double *sums,
-                             int first_launch, double bound_limit, __global int *flag)
+ * scalar sums in photon order, as the numba tracer does (batch_scalars[q] += v,
+ * batch_scalars[NSC + q] += v*v; batch_scalars[2 NSC] = collisions), and raise
+ * *overflow_flag if the launch's overflow bound reached bound_limit (the host then traces
+ * the batch again in smaller launches). */
+__kernel void reduce_photons(__global const double *photon_records, long n_photons,
+                             __global double *batch_scalars, int first_launch,
+                             double bound_limit, __global int *overflow_flag)
 {
     if (get_global_id(0) != 0)
         return;
     double s[NSC], q[NSC];
-    double events = first_launch ? 0.0 : sums[2 * NSC];
+    double events = first_launch ? 0.0 : batch_scalars[2 * NSC];
     for (int k = 0; k < NSC; k++) {
-        s[k] = first_launch ? 0.0 : sums[k];
-        q[k] = first_launch ? 0.0 : sums[NSC + k];
+        s[k] = first_launch ? 0.0 : batch_scalars[k];
+        q[k] = first_launch ? 0.0 : batch_scalars[NSC + k];
     }
     double bound = 0.0;
-    for (long i = 0; i < n; i++) {
-        __global const double *r = phot + i * PH_LEN;
+    for (long i = 0; i < n_photons; i++) {
+        __global const double *r = photon_records + i * PH_LEN;
         for (int k = 0; k < NSC; k++) {
             double v = r[k];
             s[k] += v;
@@ -490,12 +641,13 @@ __kernel void reduce_photons(__global const double *phot, long n, __global doubl
         bound += r[PH_BOUND];
     }
     for (int k = 0; k < NSC; k++) {
-        sums[k] = s[k];
-        sums[NSC + k] = q[k];
+        batch_scalars[k] = s[k];
+        batch_scalars[NSC + k] = q[k];
     }
-    sums[2 * NSC] = events;
+    batch_scalars[2 * NSC] = events;
     if (first_launch)
-        *flag = 0;
+        *overflow_flag = 0;
     if (bound >= bound_limit)
-        *flag = 1;
+        *overflow_flag = 1;
 }
+/* ============================ <<< OPENCL ONLY ============================ */
