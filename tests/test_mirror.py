@@ -62,7 +62,8 @@ def test_opencl_side_defines_each_mirrored_function_in_order():
     names = [n for n, _, _ in defs]
     assert len(set(names)) == len(names), "a kernel function is defined twice"
     common = [n for n, _, fenced in defs if not fenced]
-    assert common == MIRRORED_NAMES, "kernel functions outside the OPENCL ONLY fences"
+    assert common == MIRRORED_NAMES, ("the kernel's functions outside the OPENCL ONLY fences "
+                                      "differ from scatterlib.mirror.MIRRORED")
     fenced = [n for n, _, f in defs if f]
     assert sorted(fenced) == sorted(OPENCL_ONLY), "OpenCL-only functions and fences"
 
