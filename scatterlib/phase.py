@@ -13,10 +13,13 @@ import numpy as np
 from numba import njit, vectorize
 
 
+@vectorize(["float64(float64, float64)"], cache=True)
 def hg_pdf(mu, g):
-    """p(mu) per steradian: (1 - g^2) / (4 pi (1 + g^2 - 2 g mu)^1.5); integrates to 1 over 4 pi."""
-    mu = np.asarray(mu, dtype=float)
-    return (1.0 - g * g) / (4.0 * math.pi * (1.0 + g * g - 2.0 * g * mu) ** 1.5)
+    """p(mu) per steradian: (1 - g^2) / (4 pi (1 + g^2 - 2 g mu)^1.5); integrates to 1 over 4 pi.
+
+    A numpy ufunc that numba kernels call directly (the renderer's MIS weights use it)."""
+    q = 1.0 + g * g - 2.0 * g * mu
+    return (1.0 - g * g) / (4.0 * math.pi * q * math.sqrt(q))
 
 
 def hg_cdf(mu, g):
