@@ -25,6 +25,7 @@ COMMANDS = [
     "validate",
     "summarize",
     "study",
+    "render",
 ]
 
 

@@ -74,7 +74,7 @@ class _Pass:
             for c in range(NCHUNK):          # fixed order: deterministic sums
                 total += img[c]
             self.counts += cnt.sum(axis=0)
-            self.film.add(total, m)
+            self.film.add(total, n)          # pixel value = sum of splats / photons
         self.paths += m * self.npix
 
 
