@@ -68,6 +68,8 @@ def block_z(a, b, blocks=4, rel=0.1):
         return v, e
     va, ea = red(a)
     vb, eb = red(b)
-    ok = (ea < rel * np.abs(va)) & (eb < rel * np.abs(vb))
+    exact = (ea == 0) & (eb == 0)             # e.g. the environment seen directly
+    assert np.array_equal(va[exact], vb[exact])
+    ok = (ea < rel * np.abs(va)) & (eb < rel * np.abs(vb)) & ~exact
     z = (va - vb)[ok] / np.sqrt(ea ** 2 + eb ** 2)[ok]
     return z

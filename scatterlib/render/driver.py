@@ -54,10 +54,13 @@ class _Pass:
 
             out = np.zeros((self.npix, 3))
             cnt = np.zeros((self.npix, L.N_COUNT), dtype=np.int64)
-            step = max(1, CALL_PATHS // m)
-            for p0 in range(0, self.npix, step):
-                render_pixels(self.key, s0, m, p0, min(self.npix, p0 + step), out, cnt,
-                              *self._args())
+            ms = min(m, CALL_PATHS)          # samples per call, then pixels per call
+            step = max(1, CALL_PATHS // ms)
+            for a in range(s0, s0 + m, ms):
+                k = min(ms, s0 + m - a)
+                for p0 in range(0, self.npix, step):
+                    render_pixels(self.key, a, k, p0, min(self.npix, p0 + step), out, cnt,
+                                  *self._args())
             self.counts += cnt.sum(axis=0)
             self.film.add(out, m)
         else:

@@ -105,52 +105,31 @@ def on_face(k, f, y0, y1, y2, shp_i, shp_f):
 def refraction_point(h_o, z, dl, n):
     """Distance r from the camera's foot point, along the line to the vertex's foot point,
     of the point where light from a vertex at depth z (index n inside) refracts towards a
-    camera at height h_o; dl is the distance between the foot points.
+    camera at height h_o; dl > 0 is the distance between the foot points.
 
-    Solves g(r) = r + z tan(theta_i(r)) - dl = 0, sin theta_i = sin theta_o / n,
-    sin theta_o = r / sqrt(r^2 + h_o^2); g is increasing, so bracketing Newton converges.
-    Returns -1 if no solution (n < 1 and the vertex lies beyond the critical angle).
+    With s = sin(theta_o) (Snell: sin(theta_i) = s / n) the condition is
+    phi(s) = h_o s / sqrt(1 - s^2) + z s / sqrt(n^2 - s^2) - dl = 0, phi increasing and
+    convex on [0, min(1, n)); Newton started right of the root (where either term alone
+    reaches dl) converges monotonically. Returns r = h_o tan(theta_o).
     """
-    hi = dl
-    if n < 1.0:
-        rmax = n * h_o / math.sqrt(1.0 - n * n)
-        hi = min(dl, rmax * (1.0 - 1e-12))
-    lo = 0.0
-    r = dl * h_o / (h_o + z / n)
-    if r > hi:
-        r = 0.5 * (lo + hi)
-    tol = 1e-14 * (dl + h_o + z)
-    for _ in range(100):
-        q = math.sqrt(r * r + h_o * h_o)
-        so = r / q
-        si = so / n
-        ci2 = 1.0 - si * si
-        if ci2 <= 0.0:
-            hi = r
-            r = 0.5 * (lo + hi)
-            continue
-        ci = math.sqrt(ci2)
-        g = r + z * si / ci - dl
-        if g > 0.0:
-            hi = r
-        else:
-            lo = r
-        dg = 1.0 + z * (h_o * h_o / (q * q * q) / n) / (ci2 * ci)
-        rn = r - g / dg
-        if not (rn > lo and rn < hi):
-            rn = 0.5 * (lo + hi)
-        if abs(rn - r) <= tol:
-            r = rn
+    sa = dl / math.sqrt(dl * dl + h_o * h_o)
+    sb = n * dl / math.sqrt(dl * dl + z * z)
+    s = min(sa, sb)
+    for _ in range(60):
+        q1 = 1.0 - s * s
+        q2 = n * n - s * s
+        r1 = math.sqrt(q1)
+        r2 = math.sqrt(q2)
+        phi = h_o * s / r1 + z * s / r2 - dl
+        dphi = h_o / (q1 * r1) + z * n * n / (q2 * r2)
+        step = phi / dphi
+        s -= step
+        if s <= 0.0:
+            s = 0.0
             break
-        r = rn
-    q = math.sqrt(r * r + h_o * h_o)
-    so = r / q
-    if so / n >= 1.0:
-        return -1.0
-    ci = math.sqrt(1.0 - (so / n) ** 2)
-    if abs(r + z * (so / n) / ci - dl) > 1e-9 * (dl + h_o + z):
-        return -1.0
-    return r
+        if step <= 1e-15 * s:
+            break
+    return h_o * s / math.sqrt(1.0 - s * s)
 
 
 @njit(**JIT)
@@ -194,8 +173,6 @@ def splat_vertex(img, x, y, z, surface, dx, dy, dz, nx, ny, nz, m, k, cur, beta,
                 dl = math.sqrt(ex * ex + ey * ey + ez * ez)
                 if dl > 0.0:
                     rr = refraction_point(h_o, zd, dl, ior)
-                    if rr < 0.0:
-                        continue
                     y0, y1, y2 = fcx + rr * ex / dl, fcy + rr * ey / dl, fcz + rr * ez / dl
                 else:
                     y0, y1, y2 = fcx, fcy, fcz

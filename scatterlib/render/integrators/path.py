@@ -249,7 +249,7 @@ def trace_path(st, gm, fx, fy, L, cnt, cam, shp_i, shp_f, med, lgt_i, lgt_f, tri
 @njit(parallel=True, **JIT)
 def render_pixels(key, s0, m, p0, p1, out, cnt, cam, shp_i, shp_f, med, lgt_i, lgt_f, tri,
                   bvh_f, bvh_i, par, ipar):
-    """Samples s0 .. s0+m-1 of pixels p0 .. p1-1: out[p] = sum of their estimates."""
+    """Samples s0 .. s0+m-1 of pixels p0 .. p1-1: out[p] += sum of their estimates."""
     W = int(cam[C_W])
     npix = W * int(cam[C_H])
     for p in prange(p0, p1):
@@ -267,6 +267,6 @@ def render_pixels(key, s0, m, p0, p1, out, cnt, cam, shp_i, shp_f, med, lgt_i, l
             acc0 += L[0]
             acc1 += L[1]
             acc2 += L[2]
-        out[p, 0] = acc0
-        out[p, 1] = acc1
-        out[p, 2] = acc2
+        out[p, 0] += acc0
+        out[p, 1] += acc1
+        out[p, 2] += acc2
