@@ -6,6 +6,7 @@ pixels one by one (sum of z^2 below the bound of ``pixel_chi2_bound``, rate < 1e
 """
 
 import math
+import os
 from pathlib import Path
 
 import numpy as np
@@ -60,7 +61,10 @@ def iad_reflectance(a, b, g, n, quad=(20, 24)):
     """Adding-doubling (Prahl's iadpython): collimated normal incidence total reflection and
     transmission (specular and unscattered parts included) and their quadrature uncertainty
     (difference between two quadrature orders)."""
-    iad = pytest.importorskip("iadpython", reason="iadpython (test extra) not installed")
+    if os.environ.get("CI"):
+        import iadpython as iad          # installed by scripts/setup.sh: never skipped in CI
+    else:
+        iad = pytest.importorskip("iadpython", reason="iadpython (test extra) not installed")
     r = [iad.Sample(a=a, b=b, g=g, n=n, n_above=1.0, n_below=1.0, quad_pts=q).rt()[:2]
          for q in quad]
     (r1, t1), (r2, t2) = r
