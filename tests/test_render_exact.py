@@ -152,3 +152,15 @@ def test_russian_roulette_is_unbiased():
     exact = halfspace_albedo(0.9, 1.0)
     assert abs(ma - exact) < Z_MAX * ea
     assert a.attrs["scattering_events"] < b.attrs["scattering_events"]   # roulette did act
+
+
+def test_dense_milk_sphere_stays_finite():
+    # A 2 cm sphere of regular milk (ior 1.33) is ~400 mfp across with albedo 0.9999: paths
+    # scatter hundreds to thousands of times. Nothing may overflow, turn NaN or be cut off.
+    scene = load_scene(EXAMPLE.with_name("sphere_milk.yaml"))
+    scene.camera.resolution = (6, 4)
+    img = render(scene, spp=4)
+    a = img.attrs
+    assert a["nonfinite_paths"] == 0 and a["truncated_paths"] == 0
+    assert np.all(np.isfinite(img.image)) and np.all(np.isfinite(img.image_err))
+    assert a["scattering_events"] / a["paths"] > 100
