@@ -11,9 +11,12 @@ split into other batches).
 
 from __future__ import annotations
 
+import contextlib
 import datetime as _dt
 import json
+import signal
 import sys
+import threading
 import time as _time
 
 import numpy as np
@@ -47,6 +50,19 @@ class _Pass:
         return (p.cam, p.shp_i, p.shp_f, p.med, p.lgt_i, p.lgt_f, p.tri, p.bvh_f, p.bvh_i,
                 p.par, p.ipar)
 
+    def warm(self) -> None:
+        """Compile or load the kernel (a call that does no work)."""
+        if self.method == "path":
+            from scatterlib.render.integrators.path import render_pixels
+
+            render_pixels(self.key, 0, 0, 0, 0, np.zeros((self.npix, 3)),
+                          np.zeros((self.npix, L.N_COUNT), dtype=np.int64), *self._args())
+        else:
+            from scatterlib.render.integrators.light import render_photons
+
+            render_photons(self.key, 0, 0, np.zeros((NCHUNK, self.npix, 3)),
+                           np.zeros((NCHUNK, L.N_COUNT), dtype=np.int64), *self._args())
+
     def run(self, s0: int, m: int) -> None:
         """Batch of samples s0 .. s0+m-1 per pixel (or m * npix photons)."""
         if self.method == "path":
@@ -79,6 +95,27 @@ class _Pass:
             self.counts += cnt.sum(axis=0)
             self.film.add(total, n)          # pixel value = sum of splats / photons
         self.paths += m * self.npix
+
+
+@contextlib.contextmanager
+def deferred_signals():
+    """Hold SIGINT/SIGTERM while numba compiles or loads the kernels (an interrupt inside
+    LLVM leaves a mess); a signal that came meanwhile is raised as KeyboardInterrupt after."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    got = []
+    sigs = [signal.SIGINT, signal.SIGTERM]
+    old = {s: signal.getsignal(s) for s in sigs}
+    for s in sigs:
+        signal.signal(s, lambda num, frame: got.append(num))
+    try:
+        yield
+    finally:
+        for s in sigs:
+            signal.signal(s, old[s])
+    if got:
+        raise KeyboardInterrupt
 
 
 def _batch_sizes(spp: int, batches: int) -> list[int]:
@@ -118,6 +155,9 @@ def render(scene: Scene, spp: int | None = None, time: float | None = None, thre
     numba.set_num_threads(threads or numba.config.NUMBA_NUM_THREADS)
     methods = [m for m in ("path", "light") if m in set(scene.assignment.values())]
     passes = [_Pass(scene, m, seed) for m in methods]
+    with deferred_signals():
+        for ps in passes:
+            ps.warm()
     W, H = scene.camera.resolution
     t_start = _time.perf_counter()
     last = [t_start]
