@@ -106,7 +106,9 @@ def test_interrupted_render_leaves_no_file(tmp_path, sig):
     assert "render:" in line
     time.sleep(3)
     proc.send_signal(getattr(signal, sig))
-    err = proc.communicate(timeout=120)[1]
+    # the signal is held while numba compiles the kernels (cold cache: minutes on a loaded
+    # 2-core machine), then takes effect within one kernel call (< 1 s warm)
+    err = proc.communicate(timeout=600)[1]
     assert proc.returncode == 130, err
     assert "Traceback" not in err and "no output was written" in err
     assert len([x for x in err.splitlines() if "error" in x or "interrupted" in x]) == 1
