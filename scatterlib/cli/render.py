@@ -54,6 +54,9 @@ def run(args) -> int:
         except ImportError:
             raise ScatterlibError("--exr needs the OpenEXR package: pip install openexr") from None
     scene = load_scene(args.scene)
+    from scatterlib.render.driver import warm_kernels
+
+    warm_kernels(scene)        # numba compiles on first use; interrupts wait for it
     if not args.quiet:
         W, H = scene.camera.resolution
         what = f"{args.time:g} s" if args.time else f"{args.spp or scene.camera.spp} spp"

@@ -70,8 +70,8 @@ class _Pass:
 
             out = np.zeros((self.npix, 3))
             cnt = np.zeros((self.npix, L.N_COUNT), dtype=np.int64)
-            ms = min(m, CALL_PATHS)          # samples per call, then pixels per call
-            step = max(1, CALL_PATHS // ms)
+            ms = min(m, CALL_PATHS // 16)     # samples per call, then pixels per call
+            step = max(16, CALL_PATHS // ms)  # (>= 16 pixels: every thread has work)
             for a in range(s0, s0 + m, ms):
                 k = min(ms, s0 + m - a)
                 for p0 in range(0, self.npix, step):
@@ -121,6 +121,14 @@ def deferred_signals():
 def _batch_sizes(spp: int, batches: int) -> list[int]:
     b = min(batches, spp)
     return [spp // b + (1 if i < spp % b else 0) for i in range(b)]
+
+
+def warm_kernels(scene: Scene) -> None:
+    """Compile (first use) or load the kernels ``scene`` needs, with interrupts held."""
+    methods = [m for m in ("path", "light") if m in set(scene.assignment.values())]
+    with deferred_signals():
+        for m in methods:
+            _Pass(scene, m, 0).warm()
 
 
 def render(scene: Scene, spp: int | None = None, time: float | None = None, threads: int = 0,
