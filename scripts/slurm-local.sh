@@ -57,7 +57,8 @@ cmd_install() {
     fi
     say "installing slurm-wlm and munge with apt-get"
     local log=/tmp/slurm-local-apt.$$.log
-    # The packages' start scripts are not run (no init system is needed or used).
+    # In a container without an init system the packages start no service; where one runs,
+    # they enable their system services (munge, slurmctld, slurmd), which this script never uses.
     if ! "${sudo[@]}" env DEBIAN_FRONTEND=noninteractive apt-get -o DPkg::Lock::Timeout=300 \
             install -y -qq --no-install-recommends slurm-wlm munge >"$log" 2>&1; then
         "${sudo[@]}" env DEBIAN_FRONTEND=noninteractive apt-get -o DPkg::Lock::Timeout=300 \
@@ -145,16 +146,17 @@ cmd_start() {
     fi
     cmd_stop >/dev/null 2>&1 || true   # half-started leftovers
     mkdir -p "$STATE"/{etc,munge,ctld,spool,run,log}
-    chmod 700 "$STATE/munge"
-    # munge: a fresh key, its own socket, log, pid and seed files.
+    # munged requires its socket directory to be reachable by every user (and not writable).
+    chmod 755 "$STATE" "$STATE/munge"
+    # munge: a key of this cluster's own (made at the first start), its own socket, log, pid and
+    # seed files; the system's /etc/munge is not used.
     if [ ! -s "$STATE/etc/munge.key" ]; then
         (umask 077; head -c 1024 /dev/urandom >"$STATE/etc/munge.key")
     fi
     chmod 400 "$STATE/etc/munge.key"
     write_conf
     link_conf
-    # Root may run munged only with --force (root is the only user here anyway).
-    munged --force --key-file="$STATE/etc/munge.key" --socket="$SOCKET" \
+    munged --key-file="$STATE/etc/munge.key" --socket="$SOCKET" \
         --pid-file="$STATE/run/munged.pid" --log-file="$STATE/log/munged.log" \
         --seed-file="$STATE/munge/munged.seed" \
         || die "munged did not start (log: $STATE/log/munged.log)"

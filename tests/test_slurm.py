@@ -345,7 +345,8 @@ def cluster():
         states = proc.stdout.split()
         if proc.returncode == 0 and any(s.rstrip("*") in ("idle", "mix", "alloc") for s in states):
             return
-        msg = f"no SLURM cluster answers sinfo ({proc.stderr.strip() or states}); start one: {start}"
+        said = (proc.stderr.strip().splitlines() or [f"node states {states}"])[-1]
+        msg = f"no SLURM cluster answers sinfo ({said}); start one: {start}"
     if os.environ.get("CI"):
         pytest.fail(f"{msg}; CI must have one (.ci/run starts it)")
     pytest.skip(msg)
