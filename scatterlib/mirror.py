@@ -53,6 +53,7 @@ MIRRORED: tuple[Mirror, ...] = (
 
 NUMBA_ONLY: dict[str, str] = {
     "run_key": "host side: the run's key from (seed, chunk); the kernel receives the key",
+    "hg_pdf": "renderer (MIS weights) and tests: the tracer samples the phase function, never evaluates it",
     "uniforms": "tests: the first n uniforms of a photon's stream",
     "hg_one_minus_mu": "tests: vectorised 1 - mu of the sampler",
     "hg_mu": "tests: vectorised mu of the sampler",

@@ -376,6 +376,7 @@ def small_config(tmp_path, outdir) -> Path:
         "validate": {"enabled": False},
         "summarize": {"enabled": False},
         "convergence": {"enabled": False},
+        "lobe_errors": {"enabled": False},
         "extremes": {"enabled": False},
         "resources": SMALL_RESOURCES,
     }
