@@ -103,7 +103,13 @@ def _decode(v):
 
 
 def read_result(path: str | Path) -> Result:
-    """Read a simulation file; a one-line ScatterlibError for anything else."""
+    """Read a simulation file; a one-line ScatterlibError for anything else.
+
+    Raises:
+        ScatterlibError: the file is missing, not HDF5, not a scatterlib simulation file, or
+            incomplete (an axis without its edges, a tally without its error, units,
+            long name or dimension scales, or of a shape that does not match its axes).
+    """
     p = Path(path)
     if not p.is_file():
         raise ScatterlibError(f"no such file: {p}")
@@ -114,16 +120,38 @@ def read_result(path: str | Path) -> Result:
     with f:
         if _decode(f.attrs.get("format")) != FORMAT:
             raise ScatterlibError(f"{p} is not a scatterlib simulation file")
+
+        def incomplete(what):
+            return ScatterlibError(f"{p} is an incomplete scatterlib simulation file: {what}")
+
         attrs = {k: _decode(v) for k, v in f.attrs.items()}
         axis_names = [n for n in ("rho", "z", "theta", "phi", "r") if n in f]
-        axes = {n: Axis(n, f[f"{n}_edges"][()], _decode(f[n].attrs["units"]),
-                        _decode(f[n].attrs["long_name"]).replace(" (bin centre)", ""))
-                for n in axis_names}
+        axes = {}
+        for n in axis_names:
+            if f"{n}_edges" not in f:
+                raise incomplete(f"no {n}_edges")
+            missing = [k for k in ("units", "long_name") if k not in f[n].attrs]
+            if missing:
+                raise incomplete(f"coordinate {n} has no {missing[0]}")
+            axes[n] = Axis(n, f[f"{n}_edges"][()], _decode(f[n].attrs["units"]),
+                           _decode(f[n].attrs["long_name"]).replace(" (bin centre)", ""))
         tallies = {}
         for name, ds in f.items():
             if name in axes or name.endswith("_edges") or name.endswith("_err"):
                 continue
+            if name + "_err" not in f:
+                raise incomplete(f"data set {name} has no {name}_err")
+            missing = [k for k in ("units", "long_name") if k not in ds.attrs]
+            if missing:
+                raise incomplete(f"data set {name} has no {missing[0]}")
+            if any(len(ds.dims[i]) == 0 for i in range(ds.ndim)):
+                raise incomplete(f"data set {name} has a dimension without a coordinate")
             dims = tuple(ds.dims[i][0].name.lstrip("/") for i in range(ds.ndim))
-            tallies[name] = Tally(ds[()], f[name + "_err"][()], dims,
+            shape = tuple(axes[d].size if d in axes else -1 for d in dims)
+            err = f[name + "_err"]
+            if shape != ds.shape or err.shape != ds.shape:
+                raise incomplete(f"data set {name} has shape {ds.shape} (error {err.shape}), "
+                                 f"its coordinates {dims} have {shape}")
+            tallies[name] = Tally(ds[()], err[()], dims,
                                   _decode(ds.attrs["units"]), _decode(ds.attrs["long_name"]))
     return Result(tallies=tallies, axes=axes, attrs=attrs)

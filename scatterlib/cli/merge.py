@@ -24,7 +24,7 @@ def run(args) -> int:
 
     check_writable(args.output)
     results = [read_result(p) for p in args.inputs]
-    merged = merge_results(results)
+    merged = merge_results(results, names=list(args.inputs))
     write_result(args.output, merged)
     print(f"merge: {len(results)} files, {merged.attrs['photons']:.4g} photons -> "
           f"{args.output}", file=sys.stderr)
