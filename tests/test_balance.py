@@ -5,10 +5,13 @@
   implicit capture and the collision estimator the grid part equals the absorbed weight inside
   the grid exactly, photon by photon.
 - The track-length and collision estimators of fluence, and analog and implicit weighting,
-  agree bin by bin: chi-square of the difference over the bins below the 0.9999 quantile of
-  chi2(dof) (false alarm 1e-4 per comparison; errors are batch-means estimates with 31 dof,
-  whose inflation of chi2 by about 7 % is allowed for by using the quantile of
-  dof * F(dof, 31) instead).
+  agree bin by bin: chi-square of the difference over the bins with signal in both runs below
+  the 0.9999 quantile of chi2(dof) (false alarm 1e-4 per comparison; errors are batch-means
+  estimates with 31 dof, whose inflation of chi2 by about 7 % is allowed for by using the
+  quantile of dof * F(dof, 31) instead); a bin with signal in one run only must be one the
+  other run could have missed (tests/compare.py: false alarm below 8e-5 per such bin; the
+  pencil comparisons have up to ~400 sparse one-sided bins, mostly at levels far below the
+  limit, where the bound is loose).
 """
 
 import numpy as np
@@ -16,6 +19,7 @@ import pytest
 from scipy import stats
 
 from scatterlib.cli.inspect import grid_absorption
+from tests.compare import compare_results
 from tests.conftest import simulate
 
 
@@ -30,14 +34,14 @@ def test_point_energy_balance(albedo, g, backend):
     assert abs(total - 1) < 4 * err + 1e-12
 
 
-def chi2_agree(t1, t2, nbatches=32):
-    """chi2 of the difference of two independent tallies over bins with signal in both."""
-    v1, e1, v2, e2 = t1.values, t1.errors, t2.values, t2.errors
-    m = (e1 > 0) & (e2 > 0)
-    chi2 = float(np.sum((v1[m] - v2[m]) ** 2 / (e1[m] ** 2 + e2[m] ** 2)))
-    dof = int(m.sum())
-    limit = dof * stats.f.ppf(0.9999, dof, nbatches - 1)
-    return chi2, dof, limit
+def assert_agree(r1, r2, name, nbatches=32):
+    """Tally ``name`` of two independent runs agrees: chi2 over the bins with signal in both
+    below the 0.9999 quantile, bins with signal in one run only such that the other run could
+    have missed them (tests/compare.py)."""
+    c = compare_results(r1, r2, name)
+    limit = c.dof * stats.f.ppf(0.9999, c.dof, nbatches - 1)
+    assert c.dof > 0 and c.chi2 < limit and c.one_sided_ok(), (name, c.describe(), limit)
+    return c
 
 
 @pytest.mark.parametrize("scene,albedo,g", [("point", 0.9, 0.0), ("pencil", 0.9, 0.9),
@@ -47,8 +51,7 @@ def test_track_length_agrees_with_collision(scene, albedo, g, backend):
               grid={"n_theta": 2, "n_phi": 2} if scene == "pencil" else {})
     coll = simulate(seed=21, estimator="collision", **kw)
     track = simulate(seed=22, estimator="track-length", **kw)
-    chi2, dof, limit = chi2_agree(coll.tallies["fluence"], track.tallies["fluence"])
-    assert chi2 < limit, (chi2, dof)
+    assert_agree(coll, track, "fluence")
     # the point of the track-length estimator: smaller errors (same photon count)
     et, ec = track.tallies["fluence"].errors, coll.tallies["fluence"].errors
     m = (et > 0) & (ec > 0)
@@ -61,9 +64,9 @@ def test_analog_agrees_with_implicit(scene, albedo, g, backend):
               grid={"n_theta": 4, "n_phi": 4} if scene == "pencil" else {})
     imp = simulate(seed=31, weighting="implicit", **kw)
     ana = simulate(seed=32, weighting="analog", **kw)
+    assert set(imp.tallies) == set(ana.tallies)
     for name in imp.tallies:
-        chi2, dof, limit = chi2_agree(imp.tallies[name], ana.tallies[name])
-        assert chi2 < limit, (name, chi2, dof)
+        assert_agree(imp, ana, name)
 
 
 def test_albedo0_pencil_matches_exact_uncollided_bins(backend):

@@ -5,10 +5,13 @@ For g in {0, 0.9, -0.7} x albedo in {0.5, 0.99}, a numba run (seed 41) and an Op
 irradiance_rho, irradiance_z; point: fluence, irradiance_r) the chi-square of the bin-by-bin
 difference over the bins with signal in both is compared with both tails of its reference
 distribution. The errors are batch-means estimates with 31 dof each, so the reference for
-chi2/dof is F(dof, 31) (as in tests/test_balance.py) rather than chi2(dof)/dof.
+chi2/dof is F(dof, 31) (as in tests/test_balance.py) rather than chi2(dof)/dof. A bin with
+signal in one run only must be one the other run could have missed (tests/compare.py), so a
+backend that never scores some bins (a phi bin, a rho ring) fails instead of losing them.
 
 False-alarm rate: 1e-4 per tail per tally, 6 x 7 = 42 tallies, two tails: 8.4e-3 for the file
-(under normality; seeds are fixed, so a pass is reproducible). The lower tail catches runs
+(under normality; seeds are fixed, so a pass is reproducible); plus below 8e-5 per one-sided
+bin (tests/compare.py; these runs have up to ~100). The lower tail catches runs
 that are not independent (a seed ignored: chi2 = 0).
 """
 
@@ -16,10 +19,10 @@ import numpy as np
 import pytest
 from scipy import stats
 
-from tests.conftest import opencl_available, simulate
+from tests.compare import compare_results
+from tests.conftest import require_opencl, simulate
 
-pytestmark = [pytest.mark.opencl,
-              pytest.mark.skipif(not opencl_available(), reason="no OpenCL device")]
+pytestmark = pytest.mark.opencl
 
 ALPHA = 1e-4
 NBATCH = 32
@@ -28,27 +31,26 @@ GRIDS = {"pencil": {"n_rho": 5, "n_z": 8, "n_theta": 6, "n_phi": 4},
 PHOTONS = {0.5: 150_000, 0.99: 15_000}  # about 5e5 and 7e6 collisions per run
 
 
-def chi2_both_tails(t1, t2):
-    v1, e1, v2, e2 = t1.values, t1.errors, t2.values, t2.errors
-    m = (e1 > 0) & (e2 > 0)
-    chi2 = float(np.sum((v1[m] - v2[m]) ** 2 / (e1[m] ** 2 + e2[m] ** 2)))
-    dof = int(m.sum())
-    lo = dof * stats.f.ppf(ALPHA, dof, NBATCH - 1)
-    hi = dof * stats.f.ppf(1 - ALPHA, dof, NBATCH - 1)
-    return chi2, dof, lo, hi
+def chi2_both_tails(r1, r2, name):
+    c = compare_results(r1, r2, name)
+    lo = c.dof * stats.f.ppf(ALPHA, c.dof, NBATCH - 1)
+    hi = c.dof * stats.f.ppf(1 - ALPHA, c.dof, NBATCH - 1)
+    return c, lo, hi
 
 
 @pytest.mark.parametrize("scene", ["pencil", "point"])
 @pytest.mark.parametrize("albedo", [0.5, 0.99])
 @pytest.mark.parametrize("g", [0.0, 0.9, -0.7])
 def test_numba_and_opencl_agree(scene, g, albedo):
+    require_opencl()
     kw = dict(scene=scene, g=g, albedo=albedo, photons=PHOTONS[albedo], batches=NBATCH,
               grid=GRIDS[scene])
     nb = simulate(backend="numba", seed=41, **kw)
     cl = simulate(backend="opencl", seed=42, **kw)
     assert set(nb.tallies) == set(cl.tallies)
-    rows = [(name, *chi2_both_tails(nb.tallies[name], cl.tallies[name])) for name in nb.tallies]
-    report = "; ".join(f"{n}: chi2 {c:.1f} dof {d} in [{lo:.1f}, {hi:.1f}]"
-                       for n, c, d, lo, hi in rows)
+    rows = [(name, *chi2_both_tails(nb, cl, name)) for name in nb.tallies]
+    report = "; ".join(f"{n}: {c.describe()}, chi2 in [{lo:.1f}, {hi:.1f}]"
+                       for n, c, lo, hi in rows)
     print(f"{scene} g={g} albedo={albedo}: {report}")
-    assert all(d > 0 and lo < c < hi for _, c, d, lo, hi in rows), report
+    assert all(c.dof > 0 and lo < c.chi2 < hi and c.one_sided_ok() for _, c, lo, hi in rows), \
+        report
