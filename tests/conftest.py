@@ -1,4 +1,13 @@
-"""Shared fixtures: small simulations, run once per test session and cached."""
+"""Shared fixtures: small simulations, run once per test session and cached; CI's rule on skips.
+
+Under CI (environment variable ``CI`` set to anything but ``""``, ``0``, ``false`` or ``no``;
+GitHub Actions and most CI services set ``CI=true``) a test may not skip: a missing OpenCL
+device or command must fail the run, not hide the tests that need it. :func:`skip_or_fail`
+is the one way for a test to give up, and :func:`pytest_runtest_makereport` turns any other
+skip into a failure under CI, unless the test is marked ``ci_may_skip`` (a skip that is part of
+CI's plan, e.g. the workflow-output checks before the workflow has run; .ci/run runs them
+after it).
+"""
 
 from __future__ import annotations
 
@@ -28,6 +37,29 @@ def _cached_sim_grid(items):
     return run_simulation(make_config(values))
 
 
+def in_ci() -> bool:
+    return os.environ.get("CI", "").strip().lower() not in ("", "0", "false", "no")
+
+
+def skip_or_fail(msg: str) -> None:
+    """Skip this test with ``msg``; under CI fail instead (CI must have what it needs)."""
+    if in_ci():
+        pytest.fail(f"{msg}; under CI this is a failure, not a skip", pytrace=False)
+    pytest.skip(msg)
+
+
+@pytest.hookimpl(hookwrapper=True)
+def pytest_runtest_makereport(item, call):
+    """Under CI, a skip (skipif mark or pytest.skip) is reported as a failure."""
+    outcome = yield
+    rep = outcome.get_result()
+    if (in_ci() and rep.skipped and not hasattr(rep, "wasxfail")
+            and item.get_closest_marker("ci_may_skip") is None):
+        reason = rep.longrepr[2] if isinstance(rep.longrepr, tuple) else str(rep.longrepr)
+        rep.outcome = "failed"
+        rep.longrepr = f"skipped under CI, which must not skip: {reason}"
+
+
 def opencl_available() -> bool:
     try:
         import pyopencl as cl
@@ -40,13 +72,16 @@ def opencl_available() -> bool:
 BACKENDS = ["numba", pytest.param("opencl", marks=pytest.mark.opencl)]
 
 
+def require_opencl() -> None:
+    """Skip (fail under CI) unless an OpenCL device exists."""
+    if not opencl_available():
+        skip_or_fail("no OpenCL device (install PoCL: pip install 'pyopencl[pocl]')")
+
+
 @pytest.fixture(params=BACKENDS)
 def backend(request):
     """Parametrise a test over the backends; OpenCL is skipped only when no device exists
-    (and fails instead when the environment variable CI is set: CI must have one)."""
-    if request.param == "opencl" and not opencl_available():
-        msg = "no OpenCL device (install PoCL: pip install 'pyopencl[pocl]')"
-        if os.environ.get("CI"):
-            pytest.fail(f"{msg}; CI must have one")
-        pytest.skip(msg)
+    (and fails instead under CI: CI must have one)."""
+    if request.param == "opencl":
+        require_opencl()
     return request.param

@@ -25,7 +25,9 @@ import yaml
 
 ROOT = Path(__file__).resolve().parents[1]
 RESULTS = os.environ.get("SCATTERLIB_WORKFLOW_RESULTS")
-pytestmark = pytest.mark.skipif(not RESULTS, reason="set SCATTERLIB_WORKFLOW_RESULTS to a workflow outdir")
+# .ci/run runs these after the workflow; before it (scripts/test.sh) they skip, also under CI
+pytestmark = [pytest.mark.skipif(not RESULTS, reason="set SCATTERLIB_WORKFLOW_RESULTS to a workflow outdir"),
+              pytest.mark.ci_may_skip]
 
 
 def _load_layout():
