@@ -26,6 +26,52 @@ def test_rotation_has_the_requested_angle_and_unit_length(u):
         assert abs(math.fsum(a * b for a, b in zip(u, v)) - ct) < 1e-12
 
 
+def _duff_basis(u):
+    """(b1, b2) of Duff et al. 2017, Listing 3 ("Building an Orthonormal Basis, Revisited"),
+    written out here from the paper: the frame in which rotate's azimuth is measured."""
+    x, y, z = u
+    sign = math.copysign(1.0, z)
+    a = -1.0 / (sign + z)
+    b = x * y * a
+    return (np.array([1.0 + sign * x * x * a, sign * b, -sign * x]),
+            np.array([b, sign + y * y * a, -y]))
+
+
+AZIMUTH_DIRECTIONS = [(0, 0, 1), (0, 0, -1), (1e-12, 0, math.sqrt(1 - 1e-24)),
+                      (0, 1e-9, -math.sqrt(1 - 1e-18)), (0.6, 0.0, 0.8), (1, 0, 0),
+                      (0.5, -0.5, math.sqrt(0.5)), (-0.36, 0.48, -0.8)]
+
+
+@pytest.mark.parametrize("u", AZIMUTH_DIRECTIONS)
+def test_rotation_has_the_requested_azimuth(u):
+    """The new direction's azimuth about the old one is the sampled one, geometrically.
+
+    (a) Frame-free: for one polar angle and two azimuths p1, p2, the projections of the two
+    new directions onto the plane normal to u make the signed angle p2 - p1 about u (right-
+    handed): a rotate that ignored the azimuth (angle 0) or turned it the other way (angle
+    p1 - p2) fails. (b) In the Duff frame (b1, b2, u), right-handed and orthonormal, the new
+    direction is cos(t) u + sin(t) (cos(p) b1 + sin(p) b2), i.e. atan2(v.b2, v.b1) = p.
+    Tolerances: 1e-12 rad, rounding of unit vectors (|u| = 1 to 1e-16) through a few products.
+    """
+    u = np.array(u, dtype=float)
+    u /= np.linalg.norm(u)
+    b1, b2 = _duff_basis(u)
+    assert np.allclose([b1 @ b1, b2 @ b2, b1 @ b2, b1 @ u, b2 @ u], [1, 1, 0, 0, 0], atol=1e-14)
+    assert np.allclose(np.cross(b1, b2), u, atol=1e-14)
+    rng = np.random.default_rng(2)
+    for _ in range(200):
+        ct = rng.uniform(-0.99, 0.99)
+        st = math.sqrt(1 - ct * ct)
+        p1, p2 = rng.uniform(-math.pi, math.pi, 2)
+        v1 = np.array(rotate(*u, ct, st, math.cos(p1), math.sin(p1)))
+        v2 = np.array(rotate(*u, ct, st, math.cos(p2), math.sin(p2)))
+        q1, q2 = v1 - (v1 @ u) * u, v2 - (v2 @ u) * u
+        angle = math.atan2(np.cross(q1, q2) @ u, q1 @ q2)
+        assert abs(math.remainder(angle - (p2 - p1), 2 * math.pi)) < 1e-12, (angle, p2 - p1)
+        got = math.atan2(v1 @ b2, v1 @ b1)
+        assert abs(math.remainder(got - p1, 2 * math.pi)) < 1e-12, (got, p1)
+
+
 @njit
 def _walk(n, g):
     st, gm = photon_stream(run_key(3, 0), 0)

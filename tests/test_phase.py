@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 from scipy import integrate, stats
 
-from scatterlib.phase import hg_cdf, hg_mu, hg_one_minus_mu, hg_pdf
+from scatterlib.phase import hg_cdf, hg_cos_sin, hg_mu, hg_one_minus_mu, hg_pdf
 
 G_VALUES = [-0.9, 0.0, 0.5, 0.99, 0.999]
 
@@ -70,10 +70,60 @@ def test_one_minus_mu_full_precision(g):
     assert rel.max() < 4e-15, rel.max()
 
 
-def test_textbook_formula_would_fail_at_0999():
-    """Documents why: the naive float form has large relative error in 1 - mu at g = 0.999."""
-    g, xi = 0.999, np.random.default_rng(14).random(200)
-    s = (1 - g * g) / (1 - g + 2 * g * xi)
-    naive = 1 - (1 + g * g - s * s) / (2 * g)
-    exact = np.array([float(_exact_one_minus_mu(x, g)) for x in xi])
-    assert (np.abs(naive - exact) / exact).max() > 1e-10
+@pytest.mark.parametrize("g", [0.999, 0.9999999, -0.999, 0.3, 1e-8])
+def test_tracer_cos_sin_full_precision(g):
+    """The (cos theta, sin theta) pair the tracer rotates with (phase.hg_cos_sin, the function
+    tracer_numba calls) against the textbook inversion in exact arithmetic: cos theta within
+    4e-15 of the nearer of 1 -+ mu (the side it is computed from, as for 1 - mu above) plus its
+    own rounding (half an ulp, 1.2e-16 |mu|); sin theta within 4e-15 relative.
+    sin theta from sqrt(1 - mu^2) with mu in float would be wrong by 1e-7 relative at g = 0.999,
+    1 - mu = 1e-9 (eps / (1 - mu))."""
+    xis = np.random.default_rng(15).random(200)
+    for xi in xis:
+        c, s = hg_cos_sin(float(xi), g)
+        omm = _exact_one_minus_mu(float(xi), g)          # 1 - mu, exact rational
+        opm = 2 - omm                                     # 1 + mu
+        near = min(omm, opm)
+        assert abs(Fraction(c) - (1 - omm)) <= 4e-15 * near + 1.2e-16 * abs(c), (xi, c)
+        sin_exact = float(omm * opm) ** 0.5               # sqrt of an exactly rounded product
+        assert abs(s - sin_exact) <= 4e-15 * sin_exact, (xi, s, sin_exact)
+
+
+@pytest.mark.parametrize("g", [-0.999, -0.5, 0.0, 1e-6, 0.5, 0.9, 0.999])
+def test_cdf_is_the_integral_of_the_pdf(g):
+    """hg_cdf(mu) = 2 pi int_{-1}^{mu} hg_pdf dmu' (adaptive quadrature, breakpoints graded
+    towards the peak), at 43 cosines graded towards mu = +-1.
+
+    Tolerance, twice the rounding of both sides, propagated (else 1e-13, the quadrature's):
+    a = 1 + g^2 - 2 g mu is off by up to delta_a = 4 eps (1 + |g|)^2 (it cancels near the peak,
+    where a = (1 - |g|)^2); the closed form (1 - g^2)/(2 g) (a^(-1/2) - 1/(1 + g)) turns that
+    into (1 - g^2)/(2|g|) [a^(-3/2) delta_a / 2 + 2 eps (a^(-1/2) + 1/(1 + g))], and the pdf's
+    relative error 1.5 delta_a / a, integrated, into at most 1.5 delta_a / a_min times the
+    integral (a_min: the smallest a on [-1, mu]). Largest at g = +-0.999 near the peak (5e-9)
+    and at g = 1e-6 (4e-10); a cancellation-free closed form would not lose these digits (see
+    the project notes). A wrong factor or sign in hg_cdf is off by far more."""
+    eps = np.finfo(float).eps
+    mus = np.unique(np.concatenate([-1 + np.geomspace(1e-8, 1, 20), 1 - np.geomspace(1e-8, 1, 20),
+                                    [-1.0, 0.0, 1.0]]))
+    peak = np.sign(g) if g else 0.0
+    delta_a = 4 * eps * (1 + abs(g)) ** 2
+    for mu in mus:
+        pts = [x for x in peak * (1 - np.geomspace(1e-10, 1, 34)) if -1 < x < mu] or None
+        quad = 2 * np.pi * integrate.quad(lambda m: hg_pdf(m, g), -1, mu, points=pts,
+                                          limit=400, epsabs=1e-14, epsrel=1e-13)[0]
+        tol = 1e-13
+        if g:
+            a = 1 + g * g - 2 * g * mu
+            a_min = a if g > 0 else (1 - abs(g)) ** 2
+            closed = (1 - g * g) / (2 * abs(g)) * (0.5 * a ** -1.5 * delta_a
+                                                   + 2 * eps * (a ** -0.5 + 1 / (1 + g)))
+            tol += 2 * (closed + 1.5 * delta_a / a_min * abs(quad))
+        assert float(hg_cdf(mu, g)) == pytest.approx(quad, abs=tol), mu
+
+
+@pytest.mark.parametrize("g", G_VALUES)
+def test_sampler_kolmogorov_smirnov(g):
+    """The sampled cosines' empirical CDF against hg_cdf: KS p-value above 1e-4 (false alarm
+    1e-4 per g; the exact KS distribution for continuous F)."""
+    mu = hg_mu(np.random.default_rng(16).random(100_000), g)
+    assert stats.kstest(mu, lambda m: hg_cdf(m, g)).pvalue > 1e-4
