@@ -115,23 +115,3 @@ def test_simulate_inspect_xarray_roundtrip(tmp_path):
                 "mean_z", "mean_z2", "mean_rho2", "mean_r2", "mean_r2_err", "config"):
         assert key in ds.attrs, key
     assert list(ds["rho_edges"].values[[0, -1]]) == [0.0, 1.5]
-
-
-@pytest.mark.parametrize("sig", ["SIGINT", "SIGTERM"])
-def test_interrupted_simulation_leaves_no_file(tmp_path, sig):
-    """Ctrl-C or SIGTERM (snakemake/cluster stopping a job) mid-run: one line, exit 130,
-    nothing at the output path and no temporary file."""
-    import signal
-    import time
-
-    out = tmp_path / "out.h5"
-    proc = subprocess.Popen([sys.executable, "-m", "scatterlib", "simulate", "--photons", "1e8",
-                             "-o", str(out)], stderr=subprocess.PIPE, text=True)
-    line = proc.stderr.readline()  # the start line: tracing has begun
-    assert "simulate:" in line
-    time.sleep(3)
-    proc.send_signal(getattr(signal, sig))
-    err = proc.communicate(timeout=120)[1]
-    assert proc.returncode == 130
-    assert "Traceback" not in err and "no output was written" in err
-    assert os.listdir(tmp_path) == []

@@ -23,6 +23,7 @@ def run(args) -> int:
     from scatterlib.merge import merge_results
 
     check_writable(args.output)
+    print(f"merge: reading {len(args.inputs)} files", file=sys.stderr, flush=True)
     results = [read_result(p) for p in args.inputs]
     merged = merge_results(results, names=list(args.inputs))
     write_result(args.output, merged)

@@ -1,0 +1,103 @@
+"""Interrupts: Ctrl-C (SIGINT) or SIGTERM (snakemake or a cluster stopping a job) during a long
+run ends the process within a few seconds with one line, exit status 130, and nothing at the
+output path (no temporary file either).
+
+Latency bound: LATENCY_S = 10 s from the signal to the exit. The numba tracer returns to
+Python after each slice of 16384 photons per batch (tracer_numba.SLICE): at the default
+g = 0.9, albedo = 0.99 that is 1.6e6 collisions per batch and thread, well under a second of
+tracing, plus the unwinding; measured 1.9 s on the 2-core machine under a load of 8. A tracer
+that only checks for signals between whole batches (3e6 photons each here) takes minutes.
+Each test runs the command in a subprocess, waits for it to start working, signals it, and
+kills it if it is still alive after the bound (the test then fails).
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import time
+
+import h5py
+import pytest
+
+from scatterlib.io import write_result
+from tests.conftest import require_opencl, simulate
+
+LATENCY_S = 10.0
+
+
+def interrupt(argv, sig, cwd, started, settle):
+    """Start ``scatterlib argv``, wait for a stderr line containing ``started`` and ``settle``
+    seconds more, send ``sig``; return (exit status, stderr, seconds from signal to exit)."""
+    proc = subprocess.Popen([sys.executable, "-m", "scatterlib", *argv], cwd=cwd,
+                            stderr=subprocess.PIPE, text=True)
+    try:
+        # the start line comes after the command installed its SIGTERM handler
+        line = proc.stderr.readline()
+        assert started in line, line
+        time.sleep(settle)
+        assert proc.poll() is None, "finished before the signal: make the run longer"
+        t0 = time.perf_counter()
+        proc.send_signal(getattr(signal, sig))
+        try:
+            err = proc.communicate(timeout=LATENCY_S)[1]
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.communicate()
+            pytest.fail(f"still running {LATENCY_S:g} s after {sig}")
+        return proc.returncode, err, time.perf_counter() - t0
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+
+
+OPENCL_LATENCY = pytest.mark.xfail(
+    strict=True, reason="the OpenCL backend waits for a whole enqueued batch (every launch of "
+    "it) in one blocking event wait, so a signal is handled minutes later (185 s measured); "
+    "see the tests15 note")
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("backend,sig", [
+    ("numba", "SIGINT"), ("numba", "SIGTERM"),
+    # the signal paths are the backend-independent ones above; one signal shows the backend's
+    pytest.param("opencl", "SIGTERM", marks=[pytest.mark.opencl, OPENCL_LATENCY])])
+def test_simulate_stops_within_seconds(tmp_path, backend, sig):
+    if backend == "opencl":
+        require_opencl()
+    status, err, latency = interrupt(["simulate", "--photons", "1e8", "--backend", backend,
+                                      "-o", "out.h5"], sig, tmp_path, "simulate:", settle=2.0)
+    assert status == 130, err
+    assert "Traceback" not in err and "no output was written" in err, err
+    assert os.listdir(tmp_path) == []
+    assert latency < LATENCY_S
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("sig", ["SIGTERM"])  # SIGINT takes the same path (KeyboardInterrupt)
+def test_merge_stops_within_seconds(tmp_path, sig):
+    """A merge of 1500 chunk files (copies of one small point-scene file with distinct chunk
+    indices): reading them takes 20-30 s here, the signal comes 2 s after the start line."""
+    res = simulate(scene="point", albedo=0.5, g=0.0, photons=500, seed=2, batches=4,
+                   grid={"n_r": 5})
+    src = write_result(tmp_path / "c0.h5", res)
+    inputs = tmp_path / "in"
+    inputs.mkdir()
+    names = []
+    for c in range(1500):
+        dst = inputs / f"c{c}.h5"
+        shutil.copy(src, dst)
+        with h5py.File(dst, "a") as f:
+            f.attrs["chunk"] = c
+        names.append(f"in/c{c}.h5")
+    os.unlink(src)
+    status, err, latency = interrupt(["merge", *names, "-o", "merged.h5"], sig, tmp_path,
+                                     "merge: reading 1500 files", settle=2.0)
+    assert status == 130, err
+    assert "Traceback" not in err and "no output was written" in err, err
+    assert os.listdir(tmp_path) == ["in"]
+    assert latency < LATENCY_S
