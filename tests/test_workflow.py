@@ -13,10 +13,12 @@ import importlib.util
 import os
 import re
 import shlex
+import signal
 import stat
 import subprocess
 import sys
 import textwrap
+import time
 from pathlib import Path
 
 import pytest
@@ -251,6 +253,8 @@ FAKE_SCATTERLIB = textwrap.dedent(
     args = sys.argv[1:]
     with open({calls!r}, "a") as log:
         log.write(" ".join(args) + "\\n")
+    import os, time
+    time.sleep(float(os.environ.get("FAKE_SCATTERLIB_SLEEP", "0")))  # a job that takes time
     def after(flag):
         return Path(args[args.index(flag) + 1]) if flag in args else None
     if args[0] == "inspect":
@@ -340,3 +344,74 @@ def test_rerun_only_what_changed(tmp_path, fake_cli):
         "total": 14,
     }, out
     assert "g0_a" not in "".join(line for line in out.splitlines() if line.startswith("    output:")), out
+
+
+def _outputs(outdir: Path) -> dict[Path, tuple[int, bytes]]:
+    """Every result file (not logs or benchmarks) with its mtime (ns) and contents."""
+    skip = {outdir / "logs", outdir / "benchmarks"}
+    return {p: (p.stat().st_mtime_ns, p.read_bytes()) for p in outdir.rglob("*")
+            if p.is_file() and not any(p.is_relative_to(d) for d in skip)}
+
+
+@pytest.mark.slow
+def test_resume_after_kill(tmp_path, fake_cli):
+    """A sweep killed mid-job (SIGKILL to snakemake and its jobs: a crash or a hard stop of the
+    allocation) and started again: every output finished before the kill keeps its contents
+    and mtime, the job that was running and those not yet started run, nothing else, and the
+    sweep ends complete. The stand-in CLI takes 0.4 s per job and writes its output at the end,
+    as the real commands do (atomically), so the kill falls inside a job."""
+    env, calls = fake_cli
+    env = {**env, "FAKE_SCATTERLIB_SLEEP": "0.4"}
+    outdir = tmp_path / "results"
+    small = tmp_path / "small.yaml"
+    small.write_text(
+        f"outdir: {outdir}\n"
+        "pencil: {g: [0.0], albedo: [0.5], photons: 100, chunks: 3}\n"
+        "point: {g: [0.0], albedo: [0.5], photons: 100, chunks: 3}\n"
+        "convergence: {enabled: false}\nlobe_errors: {enabled: false}\nextremes: {enabled: false}\n"
+    )
+    argv = [sys.executable, "-m", "snakemake", "--nolock", "--cores", "1", "--configfile",
+            str(DEFAULT), str(small)]
+    proc = subprocess.Popen(argv, cwd=ROOT, env=env, stdout=subprocess.DEVNULL,
+                            stderr=subprocess.DEVNULL, start_new_session=True)
+    try:
+        deadline = time.monotonic() + 180
+        while True:  # until 3 chunk files are done and a 4th simulate job is inside its sleep
+            assert time.monotonic() < deadline and proc.poll() is None, "no kill point reached"
+            lines = calls.read_text().splitlines() if calls.exists() else []
+            chunks = list(outdir.rglob("chunk*.h5"))
+            if len(chunks) >= 3 and lines and lines[-1].startswith("simulate"):
+                target = Path(shlex.split(lines[-1])[shlex.split(lines[-1]).index("-o") + 1])
+                if not (ROOT / target).exists() and not target.exists():
+                    break
+            time.sleep(0.02)
+        os.killpg(proc.pid, signal.SIGKILL)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+        proc.wait()
+    killed = shlex.split(lines[-1])
+    killed_target = killed[killed.index("-o") + 1]
+    before = _outputs(outdir)
+    n_first = len(lines)
+    assert len([p for p in before if p.name.startswith("chunk")]) == len(chunks) >= 3
+    assert not Path(killed_target).exists()
+
+    status, out = snakemake("--cores", "2", "--configfile", DEFAULT, small, env=env,
+                            timeout=300)
+    assert status == 0, out
+    after = _outputs(outdir)
+    for path, (mtime, data) in before.items():
+        assert after[path] == (mtime, data), f"{path} was rewritten"
+    rerun = calls.read_text().splitlines()[n_first:]
+    targets = set()
+    for line in rerun:
+        args = shlex.split(line)
+        targets |= {str(Path(args[args.index(f) + 1])) for f in ("-o", "--out-dir", "--figures")
+                    if f in args}
+    assert killed_target in targets                        # the killed job ran again
+    assert not targets & {str(p) for p in before}          # no finished one did
+    simulate_again = [line for line in rerun if line.startswith("simulate")]
+    assert len(simulate_again) == 6 - len(chunks)
+    status, out = snakemake("-n", "--configfile", DEFAULT, small, env=env)
+    assert status == 0 and "Nothing to be done" in out, out
