@@ -60,8 +60,11 @@ def test_track_length_agrees_with_collision(scene, albedo, g, backend):
 
 @pytest.mark.parametrize("scene,albedo,g", [("point", 0.5, 0.0), ("pencil", 0.9, 0.5)])
 def test_analog_agrees_with_implicit(scene, albedo, g, backend):
+    # a coarse spatial grid (40 bins x 16 directions, ~1500 collisions per bin): on the default
+    # 600 x 16 bins most hold a few collisions, and a bin one run never scores (a skipped phi
+    # bin) cannot be told from one it missed by chance
     kw = dict(scene=scene, albedo=albedo, g=g, photons=100_000, backend=backend,
-              grid={"n_theta": 4, "n_phi": 4} if scene == "pencil" else {})
+              grid={"n_rho": 5, "n_z": 8, "n_theta": 4, "n_phi": 4} if scene == "pencil" else {})
     imp = simulate(seed=31, weighting="implicit", **kw)
     ana = simulate(seed=32, weighting="analog", **kw)
     assert set(imp.tallies) == set(ana.tallies)

@@ -45,9 +45,11 @@ def interrupt(argv, sig, cwd, started, settle):
         try:
             err = proc.communicate(timeout=LATENCY_S)[1]
         except subprocess.TimeoutExpired:
+            err = None
+        if err is None:
             proc.kill()
             proc.communicate()
-            pytest.fail(f"still running {LATENCY_S:g} s after {sig}")
+            pytest.fail(f"still running {LATENCY_S:g} s after {sig}", pytrace=False)
         return proc.returncode, err, time.perf_counter() - t0
     finally:
         if proc.poll() is None:

@@ -86,6 +86,7 @@ def test_merge_unequal_chunks(tmp_path, capsys, restore_sigterm, scene):
                                               rel=1e-13, abs=1e-300)
         assert m.attrs[f"{name}_err"] == pytest.approx(
             np.sqrt(sum((wi * r.attrs[f"{name}_err"]) ** 2 for wi, r in zip(w, ins))), rel=1e-13)
+    assert set(m.attrs) == set(ins[0].attrs) | {"streams"}
     for key in SUMMED:
         assert m.attrs[key] == sum(r.attrs[key] for r in ins), key
     assert m.attrs["trace_seconds"] == pytest.approx(sum(r.attrs["trace_seconds"] for r in ins))
@@ -95,7 +96,6 @@ def test_merge_unequal_chunks(tmp_path, capsys, restore_sigterm, scene):
     assert cfg["photons"] == 15000 and cfg["batches"] == 24
     assert {k: v for k, v in cfg.items() if k not in ("photons", "batches")} == \
         {k: v for k, v in cfg0.items() if k not in ("photons", "batches")}
-    assert set(m.attrs) == set(ins[0].attrs) | {"streams"}
     for key in set(m.attrs) - CHANGED:
         assert m.attrs[key] == ins[0].attrs[key], key
     for ax, a in m.axes.items():
@@ -275,6 +275,7 @@ def test_hdf5_round_trip_keeps_everything(tmp_path, scene):
             assert f[name].attrs["units"] == ax.units
         for name, t in res.tallies.items():
             for ds in (f[name], f[f"{name}_err"]):
+                assert [len(ds.dims[i]) for i in range(ds.ndim)] == [1] * ds.ndim, ds.name
                 assert [ds.dims[i][0].name.lstrip("/") for i in range(ds.ndim)] == list(t.dims)
                 assert ds.attrs["units"] == t.units
             assert f[f"{name}_err"].attrs["long_name"] == f"standard error of {name}"
