@@ -54,6 +54,7 @@ def inner(pytester, tmp_path):
     return pytester, str(tmp_path / "no_icd_here")
 
 
+@pytest.mark.slow  # two pytest subprocesses
 @pytest.mark.parametrize("ci", ["", "true"])
 def test_skips_fail_under_ci(inner, monkeypatch, ci):
     pytester, no_icd = inner

@@ -33,7 +33,10 @@ library's grid functions, so they do not depend on where the phi bins start.
 
 False-alarm rates (fixed seeds, so a pass is reproducible): 1e-3 per statistical test case
 (Bonferroni, valid whatever the correlation between bins), under normality of the batch or
-chunk means; 4 cases each for tests 2 and 4 and 2 for test 3: 1e-2 for the file.
+chunk means; 4 cases (2 backends x 2 weightings) each for tests 2, 3 and 4: 1.2e-2 for the
+file. The O(dz^4) reconstruction of test 4 and the light outside its grid bias each tested
+slab by less than 0.1 of its error (checked with 10x the photons: over 6 seeds the mean t of
+every slab was within +-0.8 and its mean square within 0.4..2).
 """
 
 from __future__ import annotations
@@ -204,7 +207,6 @@ def plane_flux_balance(res, albedo: float) -> np.ndarray:
                                            - slab_average_of_cumulative(scattered_abs))
 
 
-@pytest.mark.slow
 @pytest.mark.parametrize("weighting", WEIGHTINGS)
 def test_pencil_plane_flux_against_own_absorption(backend, weighting):
     """Albedo 0.5, g = 0.5. The grid (rho < 16, -10 < z < 15) holds all but ~1e-5 of the

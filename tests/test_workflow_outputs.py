@@ -142,23 +142,64 @@ def test_hdf5_files_open_and_are_finite(paths, config):
                 assert float(ds.attrs["g"]) == pytest.approx(float(path.parent.name[1:].split("_a")[0]))
 
 
+def _report_json(html: str, name: str):
+    """A JSON object the report embeds as `var NAME = {...};`."""
+    import json
+    import re
+
+    m = re.search(rf"var {name} = (\{{.*?\}});\n", html, re.S)
+    assert m, f"no {name} in the report"
+    return json.loads(m.group(1))
+
+
 def test_report_embeds_every_figure(outdir, paths, config):
+    """Every figure of every category (lobe fits, both validations, summary and the three
+    studies) is in the built report, embedded, in its category, with its caption rendered:
+    no template syntax left, the figure's own sentence where the caption branches on the figure
+    name (tests/test_report.py renders the branches; here the real names must reach one), and
+    the config values the study captions quote."""
+    from tests.test_report import DECLARATIONS, _branches
+
     report = outdir / "report.html"
     assert report.is_file(), "build it with snakemake --report"
     html = report.read_text(errors="replace")
-    figures = []
+    results, categories = _report_json(html, "results"), _report_json(html, "categories")
+    captions = {rule: (path.parent / kw["caption"]).resolve() for rule, path, kw in DECLARATIONS}
+    figures = []  # (path, rule)
     for g, a in points(config, "pencil"):
-        for folder in ("fit_figures", "pencil_validation"):
-            figures += Path(paths.result(folder, g=g, albedo=a)).glob("*.png")
+        for folder, rule in (("fit_figures", "fit"), ("pencil_validation", "validate_pencil")):
+            figures += [(f, rule) for f in Path(paths.result(folder, g=g, albedo=a)).glob("*.png")]
     for g in sorted({g for g, _ in points(config, "point")}):
-        figures += Path(paths.result("point_validation", g=g)).glob("*.png")
-    figures += Path(paths.result("summary")).glob("*.png")
-    assert figures
-    for fig in figures:
-        # Each result is a JSON entry keyed by its path, with its labels and the image embedded.
-        key = f'"{fig.relative_to(ROOT) if fig.is_relative_to(ROOT) else fig}": {{"name": "{fig.name}"'
-        assert key in html, f"{fig} not in the report"
-    assert html.count("base64,") >= len(figures)
+        figures += [(f, "validate_point")
+                    for f in Path(paths.result("point_validation", g=g)).glob("*.png")]
+    figures += [(f, "summarize") for f in Path(paths.result("summary")).glob("*.png")]
+    for study, rule, figure in (("convergence", "convergence_study", "convergence_figure"),
+                                ("lobe_errors", "lobe_error_study", "lobe_error_figure"),
+                                ("extremes", "extremes_study", "extremes_figure")):
+        if config[study]["enabled"]:
+            figures.append((Path(paths.result(figure)), rule))
+    assert len({rule for _, rule in figures}) == 8, "a figure category is missing"
+    listed = {f for sub in categories.values() for files in sub.values() for f in files}
+    for fig, rule in figures:
+        key = str(fig.relative_to(ROOT) if fig.is_relative_to(ROOT) else fig)
+        assert key in results, f"{fig} not in the report"
+        entry = results[key]
+        assert entry["name"] == fig.name and entry["job_properties"]["rule"] == rule, key
+        assert entry["data_uri"].startswith("data:image/png") and "base64," in entry["data_uri"]
+        assert key in listed, f"{key} in no category"
+        caption = entry["caption"]
+        assert caption.strip() and "{{" not in caption and "{%" not in caption, key
+        branches = _branches(captions[rule].read_text())
+        if branches:  # the figure's name selects a branch of its caption
+            assert any(b in fig.stem for b in branches), (fig.stem, branches)
+    for study in ("convergence", "extremes"):
+        if config[study]["enabled"]:
+            text = results[str(Path(paths.result(f"{study}_figure")).relative_to(ROOT))
+                           if Path(paths.result(f"{study}_figure")).is_relative_to(ROOT)
+                           else paths.result(f"{study}_figure")]["caption"]
+            value = config[study]["g"] if study == "extremes" else config[study]["point"]["g"]
+            assert str(value) in text, (study, value)
+    assert set(categories) == {kw["category"] for _, _, kw in DECLARATIONS}
 
 
 def test_study_outputs(paths, config):
