@@ -62,6 +62,9 @@ def run_simulation(cfg: SimConfig, progress: bool = False) -> Result:
     """Trace ``cfg.photons`` photons and return normalised tallies with errors."""
     par, ipar = build_params(cfg)
     backend = make_backend(cfg, par, ipar)
+    if progress:  # after compiling or building the kernel: tracing starts now
+        print(f"simulate: tracing {cfg.batches} batches on {backend.attrs()['device']}",
+              file=sys.stderr, flush=True)
     starts, counts = batch_layout(cfg.photons, cfg.batches)
     key = np.uint64(run_key(cfg.seed, cfg.chunk))
     acc = BatchAccumulator(n_space(ipar), n_radiance(ipar))

@@ -7,8 +7,9 @@ Python after each slice of 16384 photons per batch (tracer_numba.SLICE): at the 
 g = 0.9, albedo = 0.99 that is 1.6e6 collisions per batch and thread, well under a second of
 tracing, plus the unwinding; measured 1.9 s on the 2-core machine under a load of 8. A tracer
 that only checks for signals between whole batches (3e6 photons each here) takes minutes.
-Each test runs the command in a subprocess, waits for it to start working, signals it, and
-kills it if it is still alive after the bound (the test then fails).
+Each test runs the command in a subprocess, waits for the line saying the work has begun
+(``simulate: tracing ...`` once the kernel is compiled or built, ``merge: reading ...``) and
+2 s more, signals it, and kills it if it is still alive after the bound (the test fails).
 """
 
 from __future__ import annotations
@@ -35,9 +36,10 @@ def interrupt(argv, sig, cwd, started, settle):
     proc = subprocess.Popen([sys.executable, "-m", "scatterlib", *argv], cwd=cwd,
                             stderr=subprocess.PIPE, text=True)
     try:
-        # the start line comes after the command installed its SIGTERM handler
-        line = proc.stderr.readline()
-        assert started in line, line
+        # wait for the line saying the work has begun (after the SIGTERM handler is set and,
+        # for simulate, after the kernel was compiled or built)
+        while started not in (line := proc.stderr.readline()):
+            assert line, f"no line {started!r} on stderr"
         time.sleep(settle)
         assert proc.poll() is None, "finished before the signal: make the run longer"
         t0 = time.perf_counter()
@@ -72,7 +74,7 @@ def test_simulate_stops_within_seconds(tmp_path, backend, sig):
     if backend == "opencl":
         require_opencl()
     status, err, latency = interrupt(["simulate", "--photons", "1e8", "--backend", backend,
-                                      "-o", "out.h5"], sig, tmp_path, "simulate:", settle=2.0)
+                                      "-o", "out.h5"], sig, tmp_path, "simulate: tracing", settle=2.0)
     assert status == 130, err
     assert "Traceback" not in err and "no output was written" in err, err
     assert os.listdir(tmp_path) == []

@@ -178,7 +178,7 @@ def test_report_embeds_every_figure(outdir, paths, config):
                                 ("extremes", "extremes_study", "extremes_figure")):
         if config[study]["enabled"]:
             figures.append((Path(paths.result(figure)), rule))
-    assert len({rule for _, rule in figures}) == 8, "a figure category is missing"
+    assert {rule for _, rule in figures} == {rule for rule, _, _ in DECLARATIONS}, "a figure rule is missing"
     listed = {f for sub in categories.values() for files in sub.values() for f in files}
     for fig, rule in figures:
         key = str(fig.relative_to(ROOT) if fig.is_relative_to(ROOT) else fig)
