@@ -29,6 +29,53 @@ from tests.conftest import require_opencl, simulate
 
 LATENCY_S = 10.0
 
+# A command whose work is a loop of short steps; the signal arrives while Python runs a
+# finalizer (an object's __del__, as h5py's weakref callbacks), where a KeyboardInterrupt is
+# "ignored" by Python. Run through scatterlib.cli.main with SIGTERM/SIGINT made reliable.
+LOST_INTERRUPT = """
+import os, signal, sys, time
+import scatterlib.cli as cli
+
+class Finalised:
+    def __del__(self):
+        os.kill(os.getpid(), getattr(signal, sys.argv[1]))
+        for _ in range(10_000):   # the handler runs in here
+            pass
+
+def work(args):
+    cli.unwind_on_sigterm()
+    Finalised()                   # freed at once: __del__ runs, its KeyboardInterrupt is lost
+    t0 = time.monotonic()
+    while time.monotonic() - t0 < 20:
+        time.sleep(0.01)
+    print("work finished", file=sys.stderr)
+    return 0
+
+class Parser:
+    def parse_args(self, argv):
+        class Args:
+            func = staticmethod(work)
+        return Args()
+
+cli.build_parser = lambda: Parser()
+sys.exit(cli.main([]))
+"""
+
+
+@pytest.mark.parametrize("sig", ["SIGINT", "SIGTERM"])
+def test_interrupt_inside_a_finalizer_is_not_lost(tmp_path, sig):
+    """Python drops a KeyboardInterrupt raised inside __del__ or a weakref callback (it prints
+    "Exception ignored"); merge lost SIGTERM that way about one time in six and ran on. The CLI
+    re-raises it until main() catches it: exit 130 within a second, one line, no noise."""
+    script = tmp_path / "lost.py"
+    script.write_text(LOST_INTERRUPT)
+    t0 = time.perf_counter()
+    proc = subprocess.run([sys.executable, str(script), sig], capture_output=True, text=True,
+                          timeout=60)
+    assert proc.returncode == 130, proc.stderr
+    assert proc.stderr == "scatterlib: interrupted; no output was written\n", proc.stderr
+    assert time.perf_counter() - t0 < LATENCY_S
+
 
 def interrupt(argv, sig, cwd, started, settle):
     """Start ``scatterlib argv``, wait for a stderr line containing ``started`` and ``settle``

@@ -37,12 +37,17 @@ CHANGED |= set(SCALAR_NAMES) | {f"{n}_err" for n in SCALAR_NAMES}
 
 @pytest.fixture
 def restore_sigterm():
-    """The merge command installs a SIGTERM handler (cli.unwind_on_sigterm); put pytest's back."""
+    """The merge command installs signal handlers (cli.unwind_on_sigterm); put pytest's back."""
     import signal
+    import sys
 
-    old = signal.getsignal(signal.SIGTERM)
+    sigs = (signal.SIGTERM, signal.SIGINT, signal.SIGALRM)
+    old = [signal.getsignal(s) for s in sigs]
+    hook = sys.unraisablehook
     yield
-    signal.signal(signal.SIGTERM, old)
+    for s, h in zip(sigs, old):
+        signal.signal(s, h)
+    sys.unraisablehook = hook
 
 
 def chunk_files(tmp_path, scene="pencil", photons=(3000, 5000, 7000), seed=7, **kw):

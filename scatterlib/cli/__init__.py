@@ -50,21 +50,53 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+# Interrupts. A KeyboardInterrupt raised by a signal handler while Python runs a finalizer or a
+# weakref callback (h5py frees its objects through them all the time) is printed as "Exception
+# ignored" and lost: the command would then run to its end. So the handlers below also re-raise
+# it every REARM_S seconds (SIGALRM) until main() has caught it, and the lost ones are not
+# printed (sys.unraisablehook).
+REARM_S = 0.2
+_pending = False       # a signal arrived and main() has not caught its KeyboardInterrupt yet
+
+
 def _terminate(signum, frame):  # noqa: ARG001 - signal handler signature
+    import signal
+
+    global _pending
+    _pending = True
+    signal.setitimer(signal.ITIMER_REAL, REARM_S)
     raise KeyboardInterrupt
+
+
+def _again(signum, frame):  # noqa: ARG001 - signal handler signature
+    if _pending:
+        _terminate(signum, frame)
+
+
+def _quiet_lost_interrupts(unraisable, _default=sys.unraisablehook):
+    if unraisable.exc_type is not None and issubclass(unraisable.exc_type, KeyboardInterrupt):
+        return  # re-raised by _again
+    _default(unraisable)
 
 
 def unwind_on_sigterm() -> None:
     """Let SIGTERM (snakemake or a cluster stopping a job) unwind like Ctrl-C, so the atomic
-    writers remove their temporary files. For single-process commands only: a process pool
-    would wait for its workers instead of stopping."""
+    writers remove their temporary files; and make SIGINT and SIGTERM reliable (see above).
+    For single-process commands only: a process pool would wait for its workers instead of
+    stopping."""
     import signal
 
     if signal.getsignal(signal.SIGTERM) is signal.SIG_DFL:
         signal.signal(signal.SIGTERM, _terminate)
+    if signal.getsignal(signal.SIGINT) is signal.default_int_handler:
+        signal.signal(signal.SIGINT, _terminate)
+    if signal.getsignal(signal.SIGALRM) is signal.SIG_DFL:
+        signal.signal(signal.SIGALRM, _again)
+    sys.unraisablehook = _quiet_lost_interrupts
 
 
 def main(argv: list[str] | None = None) -> int:
+    global _pending
     try:
         args = build_parser().parse_args(argv)
         status = args.func(args)
@@ -72,6 +104,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"scatterlib: error: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
+        _pending = False  # first, before any call: no re-raise from here on
         print("scatterlib: interrupted; no output was written", file=sys.stderr)
         return 130
     return int(status or 0)
