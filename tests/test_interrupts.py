@@ -8,8 +8,8 @@ g = 0.9, albedo = 0.99 that is 1.6e6 collisions per batch and thread, well under
 tracing, plus the unwinding; measured 1.9 s on the 2-core machine under a load of 8. A tracer
 that only checks for signals between whole batches (3e6 photons each here) takes minutes.
 Each test runs the command in a subprocess, waits for the line saying the work has begun
-(``simulate: tracing ...`` once the kernel is compiled or built, ``merge: reading ...``) and
-2 s more, signals it, and kills it if it is still alive after the bound (the test fails).
+(``simulate: tracing ...`` once the kernel is compiled or built; merge's first progress line,
+``merge: read k/N files``, after 2 s of reading) and 1-2 s more, signals it, and kills it if it is still alive after the bound (the test fails).
 """
 
 from __future__ import annotations
@@ -132,7 +132,8 @@ def test_simulate_stops_within_seconds(tmp_path, backend, sig):
 @pytest.mark.parametrize("sig", ["SIGTERM"])  # SIGINT takes the same path (KeyboardInterrupt)
 def test_merge_stops_within_seconds(tmp_path, sig):
     """A merge of 1500 chunk files (copies of one small point-scene file with distinct chunk
-    indices): reading them takes 20-30 s here, the signal comes 2 s after the start line."""
+    indices): reading them takes 20-30 s here, the signal comes 1 s after the first progress
+    line."""
     res = simulate(scene="point", albedo=0.5, g=0.0, photons=500, seed=2, batches=4,
                    grid={"n_r": 5})
     src = write_result(tmp_path / "c0.h5", res)
@@ -147,7 +148,7 @@ def test_merge_stops_within_seconds(tmp_path, sig):
         names.append(f"in/c{c}.h5")
     os.unlink(src)
     status, err, latency = interrupt(["merge", *names, "-o", "merged.h5"], sig, tmp_path,
-                                     "merge: reading 1500 files", settle=2.0)
+                                     "merge: read ", settle=1.0)
     assert status == 130, err
     assert "Traceback" not in err and "no output was written" in err, err
     assert os.listdir(tmp_path) == ["in"]

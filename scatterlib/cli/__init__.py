@@ -68,6 +68,14 @@ def _terminate(signum, frame):  # noqa: ARG001 - signal handler signature
     raise KeyboardInterrupt
 
 
+def _disarm() -> None:
+    """Stop the re-raise timer (its SIGALRM would kill the process once Python, exiting, has
+    reset the handlers)."""
+    import signal
+
+    signal.setitimer(signal.ITIMER_REAL, 0)
+
+
 def _again(signum, frame):  # noqa: ARG001 - signal handler signature
     if _pending:
         _terminate(signum, frame)
@@ -105,6 +113,7 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     except KeyboardInterrupt:
         _pending = False  # first, before any call: no re-raise from here on
+        _disarm()
         print("scatterlib: interrupted; no output was written", file=sys.stderr)
         return 130
     return int(status or 0)

@@ -3,6 +3,9 @@
 from __future__ import annotations
 
 import sys
+import time
+
+PROGRESS_S = 2.0
 
 
 def register(sub) -> None:
@@ -23,8 +26,12 @@ def run(args) -> int:
     from scatterlib.merge import merge_results
 
     check_writable(args.output)
-    print(f"merge: reading {len(args.inputs)} files", file=sys.stderr, flush=True)
-    results = [read_result(p) for p in args.inputs]
+    results, last = [], time.monotonic()
+    for k, path in enumerate(args.inputs, 1):
+        results.append(read_result(path))
+        if time.monotonic() - last >= PROGRESS_S:  # long merges only: one line every 2 s
+            last = time.monotonic()
+            print(f"merge: read {k}/{len(args.inputs)} files", file=sys.stderr, flush=True)
     merged = merge_results(results, names=list(args.inputs))
     write_result(args.output, merged)
     print(f"merge: {len(results)} files, {merged.attrs['photons']:.4g} photons -> "
