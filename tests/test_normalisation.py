@@ -20,7 +20,8 @@ library's grid functions, so they do not depend on where the phi bins start.
    error (31 dof); Bonferroni over the shells.
 3. ``test_pencil_plane_flux_albedo0_exact``: at albedo 0 the net flux through the plane z is the
    uncollided beam alone, e^{-z} (z > 0); the z-slab average of the plane integral of E_z is
-   (e^{-a} - e^{-b}) / (b - a). Per slab t-test (batch means, 31 dof), Bonferroni.
+   (e^{-a} - e^{-b}) / (b - a). Chi-square over the slabs (each photon scores one slab, so
+   they are independent) below the 1 - 1e-3 quantile of dof * F(dof, 31).
 4. ``test_pencil_plane_flux_against_own_absorption``: energy balance below the plane z:
    F(z) = int E_z dA = 1[z > 0] - A(z), A(z) the weight absorbed below z (nothing escapes).
    The uncollided beam's part of A is exact, sigma_a (1 - e^{-z}); the scattered part A_s is
@@ -32,7 +33,7 @@ library's grid functions, so they do not depend on where the phi bins start.
    mean with the chunk spread (K - 1 dof), Bonferroni over the tested 1-mfp slabs.
 
 False-alarm rates (fixed seeds, so a pass is reproducible): 1e-3 per statistical test case
-(Bonferroni, valid whatever the correlation between bins), under normality of the batch or
+(Bonferroni, valid whatever the correlation between bins, for tests 2 and 4), under normality of the batch or
 chunk means; 4 cases (2 backends x 2 weightings) each for tests 2, 3 and 4: 1.2e-2 for the
 file. The O(dz^4) reconstruction of test 4 and the light outside its grid bias each tested
 slab by less than 0.1 of its error (checked with 10x the photons: over 6 seeds the mean t of
@@ -168,7 +169,7 @@ def uncollided_flux_antiderivative(z):
 
 @pytest.mark.parametrize("weighting", WEIGHTINGS)
 def test_pencil_plane_flux_albedo0_exact(backend, weighting):
-    res = simulate(scene="pencil", albedo=0.0, g=0.0, photons=100_000, seed=63, backend=backend,
+    res = simulate(scene="pencil", albedo=0.0, g=0.0, photons=300_000, seed=63, backend=backend,
                    weighting=weighting, batches=NBATCH,
                    grid={"n_rho": 3, "z_min": -1.0, "z_max": 4.0, "n_z": 25, "n_theta": 1,
                          "n_phi": 1})
@@ -181,8 +182,11 @@ def test_pencil_plane_flux_albedo0_exact(backend, weighting):
     assert np.all(flux[exact == 0] == 0)
     m = exact > 0
     t = (flux[m] - exact[m]) / err[m]
-    limit = bonferroni_t(int(m.sum()), NBATCH - 1)
-    assert np.all(np.abs(t) < limit), (np.round(t, 1), limit)
+    # each photon collides once, in one slab: the slabs' counts are multinomial, independent
+    # but for a covariance -p_i p_j of order 1e-2 here, so sum t^2 follows dof * F(dof, 31)
+    dof = int(m.sum())
+    limit = dof * stats.f.ppf(1 - ALPHA, dof, NBATCH - 1)
+    assert np.sum(t ** 2) < limit, (np.round(t, 1), limit)
 
 
 PLANE_GRID = {"rho_max": 16.0, "n_rho": 2, "z_min": -10.0, "z_max": 15.0, "n_z": 125,
