@@ -114,8 +114,9 @@ OPENCL_LATENCY = pytest.mark.xfail(
 
 @pytest.mark.slow
 @pytest.mark.parametrize("backend,sig", [
-    ("numba", "SIGINT"), ("numba", "SIGTERM"),
-    # the signal paths are the backend-independent ones above; one signal shows the backend's
+    # SIGINT and SIGTERM have the same handler (scatterlib.cli._terminate; both checked by
+    # test_interrupt_inside_a_finalizer_is_not_lost): one signal per backend
+    ("numba", "SIGINT"),
     pytest.param("opencl", "SIGTERM", marks=[pytest.mark.opencl, OPENCL_LATENCY])])
 def test_simulate_stops_within_seconds(tmp_path, backend, sig):
     if backend == "opencl":

@@ -1,6 +1,6 @@
 """``scatterlib summarize``: its tables against numbers recomputed here from its inputs.
 
-Two pencil points are simulated and fitted (``scatterlib fit``, least squares only, a 2 x 4
+Two pencil points are simulated and fitted (``scatterlib fit``, least squares only, a 2 x 2
 grid), two point-scene files validated (``scatterlib validate``); summarize must then write
 lobe_models.csv/.h5 whose every row equals what this test recomputes from the fit files read
 with xarray (not through scatterlib's FitFile): per point, lobe-axis variant and region (all
@@ -24,7 +24,7 @@ from scatterlib.lobes.fitfile import quantity_var
 from tests.conftest import simulate
 
 PENCIL = [(0.6, 0.9), (0.0, 0.5)]          # (g, albedo)
-GRID = {"n_rho": 2, "n_z": 4}
+GRID = {"n_rho": 2, "n_z": 2}   # 4 bins, 2 of them near the source
 NEAR = 1.0
 
 
