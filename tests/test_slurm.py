@@ -444,6 +444,7 @@ SWEEP_SLURM = os.environ.get("SCATTERLIB_SLURM_RESULTS")
 
 
 @pytest.mark.slurm
+@pytest.mark.ci_may_skip  # .ci/run runs it after both sweeps, with the variables set
 @pytest.mark.skipif(not (SWEEP_LOCAL and SWEEP_SLURM),
                     reason="set SCATTERLIB_WORKFLOW_RESULTS and SCATTERLIB_SLURM_RESULTS to the "
                            "outdirs of the reduced sweep run locally and through SLURM (.ci/run does)")
