@@ -30,11 +30,17 @@ fit:
     - {g: 0.9, albedo: 0.5}
   mcmc_args: ["--mcmc", "list", "--mcmc-bin", "2,7", "--mcmc-variants", "fixed"]
 
-# The studies, reduced: two photon counts, implicit weighting only; the extreme grid's
-# corners. Both backends, so the OpenCL path runs in CI too.
+# The studies, reduced: the convergence table at one small photon count, implicit weighting
+# only, two repeats (too few to resolve a ranking, enough for a spread), a law over half a
+# decade (20 timed runs);
+# the extreme grid's corners. Both backends, so the OpenCL path runs in CI too.
 convergence:
-  photons: [10_000, 30_000]
+  photons: 10_000
+  repeats: 2
   weightings: [implicit]
+  law:
+    photons: [3_000, 10_000]
+    repeats: 2
 
 # Bins of the coarser CI grid above.
 lobe_errors:

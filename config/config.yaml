@@ -78,21 +78,32 @@ summarize:
   enabled: true
   args: []
 
-# Error against run time: every backend x fluence estimator x weighting x photon count, for
-# the point scene (against the exact fluence of transport theory) and the pencil scene (against
-# the exact absorption moments). Runs in results/convergence/{scene}/, figure and
-# figure-of-merit table in results/convergence/study/.
+# Error against run time, for the point scene (against the exact fluence of transport
+# theory) and the pencil scene (against the exact absorption moments). Every timed run holds
+# all cores, so no other job runs beside it, and is repeated with independent random streams
+# (repeat r = chunk r of the seed); figures show medians with their min-max range. Runs in
+# results/convergence/{scene}/, figure and tables in results/convergence/study/.
 convergence:
   enabled: true
   # The two reference problems (g, albedo); the point scene needs g with a converged exact
   # solution (|g| <= 0.95).
   point: {g: 0.0, albedo: 0.9}
   pencil: {g: 0.9, albedo: 0.9}
-  # Photon counts of each method (the x axis of the figure is the trace time they take).
-  photons: [30_000, 100_000, 300_000]
+  # The figure-of-merit table: every backend x estimator x weighting at `photons`, `repeats`
+  # times. A ranking is called resolved where the two FOM ranges are disjoint: with 4 repeats
+  # each, two equally fast methods give disjoint ranges with probability 2/C(8,4) = 0.029.
   backends: [numba, opencl]
   estimators: [collision, track-length]
   weightings: [implicit, analog]
+  photons: 320_000
+  repeats: 4
+  # The law (error against time as the photons grow): these methods at every photon count,
+  # 2.5 decades, the longest runs ~10 s on the 2-core machine.
+  law:
+    methods:
+      - {backend: numba, estimator: collision, weighting: implicit}
+    photons: [10_000, 32_000, 100_000, 320_000, 1_000_000, 3_200_000]
+    repeats: 3
 
 # Lobe-parameter uncertainty against photons: one pencil point traced at several photon counts
 # (with the `simulate:` options and the grid of `pencil:`, so the bins are the sweep's), fitted
@@ -139,7 +150,8 @@ resources:
   fit: {threads: 2, mem_mb: 4000, runtime: 60}
   validate: {threads: 1, mem_mb: 2000, runtime: 20}
   summarize: {threads: 1, mem_mb: 2000, runtime: 10}
-  # Timed runs of the convergence study take both cores, so no other job disturbs them.
+  # Timed runs of the convergence study: locally they hold every core given to snakemake
+  # (threads here are ignored); on a cluster these threads and a node of their own.
   convergence: {threads: 2, mem_mb: 2000, runtime: 30}
   lobe_error_simulate: {threads: 1, mem_mb: 2000, runtime: 60}
   lobe_error_fit: {threads: 2, mem_mb: 4000, runtime: 60}

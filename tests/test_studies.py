@@ -12,40 +12,167 @@ from scatterlib.studies import extremes as ex
 from tests.conftest import simulate
 
 
-def test_convergence_errors_shrink_and_track_error_bars(tmp_path):
-    """Point scene against the exact shell fluence: the realised RMS deviation is of the size
-    of the error bars (0.5x to 2x at these photon counts: a loose but failing-if-biased
-    check; a biased estimator would stall while the error bars shrink), and 16x the photons
-    gives about 4x smaller error bars (within 25 %)."""
-    kw = dict(scene="point", g=0.0, albedo=0.9, grid={"n_r": 20, "r_max": 4.0})
-    small = cv.study_point("a", simulate(photons=20_000, seed=61, **kw))
-    big = cv.study_point("b", simulate(photons=320_000, seed=62, **kw))
-    assert 0.5 < big.rms_dev / big.rms_err < 2.0
-    assert small.rms_err / big.rms_err == pytest.approx(4.0, rel=0.25)
+# ---- error bars of the study's reference problem, against the exact fluence ----
+#
+# Point scene, g = 0, albedo = 0.9, K = 20 shells to 4 mfp, traced R = 32 times with
+# N = 10_000 photons on independent random streams (chunk r of one seed) and once with 16 N.
+# For one run, with d_k the relative deviation of shell k from the exact fluence and e_k its
+# relative error bar, the study reports rms_dev and rms_err; their squared ratio
+#     q = sum_k d_k^2 / sum_k e_k^2
+# has mean 1 if the values are unbiased and the error bars right (to O(cv^2) ~ 0.5 %, with cv
+# the relative scatter of sum_k e_k^2 below). Its spread is that of a weighted chi^2 of
+# correlated shells (neighbouring shells share photons: measured correlation of the z-scores
+# ~0.2 between neighbours, about 12 effective shells of 20, sd(q) ~ 0.3). The correlation is
+# not modelled: the R runs are independent, so the mean of their q is tested against 1 with
+# its standard error from their own scatter (one-sample t test, R - 1 = 31 degrees of
+# freedom; q is skewed but the mean of 32 is close to normal). A 20 % error-bar bias moves
+# the mean to 1/1.2^2 = 0.69 or 1/0.8^2 = 1.56, more than 5 standard errors (~0.05).
+R_RUNS, N_SMALL = 32, 10_000
+# Two-sided false-alarm rate of each test below.
+FALSE_ALARM = 1e-3
+POINT = dict(scene="point", g=0.0, albedo=0.9, seed=61, threads=1,
+             grid={"n_r": 20, "r_max": 4.0})
+
+
+def _replicas():
+    return [cv.study_point(f"r{r}", simulate(photons=N_SMALL, chunk=r, **POINT))
+            for r in range(R_RUNS)]
+
+
+def _t_quantile(dof: int) -> float:
+    from scipy.stats import t
+
+    return float(t.ppf(1 - FALSE_ALARM / 2, dof))
+
+
+def test_convergence_deviations_match_error_bars():
+    q = np.array([(p.rms_dev / p.rms_err) ** 2 for p in _replicas()])
+    se = q.std(ddof=1) / np.sqrt(R_RUNS)
+    assert abs(q.mean() - 1.0) < _t_quantile(R_RUNS - 1) * se, (q.mean(), se)
+
+
+# The error bars shrink as N^-1/2: rms_err^2 at N, averaged over the R runs, is 16 times
+# rms_err^2 of the one run with 16 N (a stream none of the R runs uses). Each rms_err^2 is an
+# average over the shells of batch-means variances from B = 32 batches. One bin's estimate
+# scatters by sqrt(2 / (B - 1)) = 25 % relative (Gaussian batch means); the average over the
+# 20 correlated shells scatters by c, between 25 % / sqrt(20) = 5.7 % (independent shells)
+# and 25 % (fully correlated). c is estimated from the R runs themselves (sample relative sd
+# of their rms_err^2; measured ~7 %, i.e. ~3.4 % in rms_err), and applies to the 16 N run too
+# (same batch count and shells; its larger batches are closer to Gaussian, which can only
+# shrink its scatter). So ln(ratio) has sd c * sqrt(1/R + 1) and is tested at the t quantile
+# of R - 1 degrees of freedom (the estimate of c): a bound of ~26 % in rms_err^2, ~13 % in
+# the error-bar ratio 4. An error bar falling as N^-0.4 instead of N^-0.5 (ratio 16^0.4 =
+# 3.0 instead of 4) fails it.
+def test_error_bars_shrink_as_inverse_sqrt_photons():
+    small = np.array([p.rms_err ** 2 for p in _replicas()])
+    big = cv.study_point("big", simulate(photons=16 * N_SMALL, chunk=R_RUNS, **POINT))
+    c = small.std(ddof=1) / small.mean()
+    log_ratio = np.log(small.mean() / 16 / big.rms_err ** 2)
+    bound = _t_quantile(R_RUNS - 1) * c * np.sqrt(1 / R_RUNS + 1)
+    assert abs(log_ratio) < bound, (log_ratio, bound, c)
     assert big.fom > 0
 
 
+# ---- the study's tables, recomputed from the run files ----
+
+
+def _run_table_rows(out):
+    return {(r["scene"], r["backend"], r["estimator"], r["weighting"]): r
+            for r in csv.DictReader(open(out / "figure_of_merit.csv"))}
+
+
 def test_study_cli_writes_tables_and_figures(tmp_path):
-    files = []
-    for est in ("collision", "track-length"):
-        for n in (5_000, 20_000):
-            res = simulate(scene="point", g=0.0, albedo=0.9, photons=n, seed=63, estimator=est,
-                           grid={"n_r": 10, "r_max": 4.0})
-            files.append(str(write_result(tmp_path / f"p_{est}_{n}.h5", res)))
-    res = simulate(scene="pencil", g=0.9, albedo=0.9, photons=5_000, seed=64,
-                   grid={"n_theta": 2, "n_phi": 2})
-    files.append(str(write_result(tmp_path / "pencil.h5", res)))
+    """The CLI's tables equal what the run files give: each FOM 1/(rms_err^2 t) from the file's
+    own errors and trace time, the medians and ranges over the repeats, the table's photon
+    count, the ranks, the resolved flags, and the law table's medians and exponents."""
+    from scatterlib.io import read_result
+    from scatterlib.theory import fluence_exact, shell_average
+
+    files = {}
+    grid = {"n_r": 10, "r_max": 4.0}
+    for est, counts in (("collision", (5_000, 20_000)), ("track-length", (20_000,))):
+        for n in counts:
+            for r in range(3):
+                res = simulate(scene="point", g=0.0, albedo=0.9, photons=n, seed=63, chunk=r,
+                               estimator=est, grid=grid)
+                path = write_result(tmp_path / f"p_{est}_{n}_r{r}.h5", res)
+                files[("point", est, n, r)] = str(path)
+    for r in range(3):
+        res = simulate(scene="pencil", g=0.9, albedo=0.9, photons=5_000, seed=64, chunk=r,
+                       grid={"n_theta": 2, "n_phi": 2})
+        files[("pencil", "collision", 5_000, r)] = str(write_result(tmp_path / f"c{r}.h5", res))
     out = tmp_path / "out"
-    assert main(["study", "convergence", *files, "--out-dir", str(out)]) == 0
-    rows = list(csv.DictReader(open(out / "figure_of_merit.csv")))
-    assert {(r["scene"], r["estimator"]) for r in rows} == {
-        ("point", "collision"), ("point", "track-length"), ("pencil", "collision")}
-    assert max(float(r["fom_ratio_to_best"]) for r in rows if r["scene"] == "point") == 1.0
+    assert main(["study", "convergence", *files.values(), "--out-dir", str(out)]) == 0
+
+    # FOM of every point-scene file from its own fluence errors and trace time
+    fom = {}
+    exact = shell_average(lambda x: fluence_exact(x, 0.9, 0.0), np.linspace(0.0, 4.0, 11))
+    for (scene, est, n, r), path in files.items():
+        if scene != "point":
+            continue
+        res = read_result(path)
+        assert np.allclose(res.axes["r"].edges, np.linspace(0.0, 4.0, 11))
+        rms_err = np.sqrt(np.mean((res.tallies["fluence"].errors / exact) ** 2))
+        fom[(est, n, r)] = 1.0 / (rms_err ** 2 * res.attrs["trace_seconds"])
+    rows = _run_table_rows(out)
+    assert set(rows) == {("point", "numba", "collision", "implicit"),
+                         ("point", "numba", "track-length", "implicit"),
+                         ("pencil", "numba", "collision", "implicit")}
+    point = sorted((r for r in rows.values() if r["scene"] == "point"),
+                   key=lambda r: int(r["rank"]))
+    for row in point:
+        # the table count is the largest count both point methods share: 20_000, not 5_000
+        assert int(row["photons"]) == 20_000 and int(row["repeats"]) == 3
+        v = [fom[(row["estimator"], 20_000, r)] for r in range(3)]
+        for key, want in (("fom_median", np.median(v)), ("fom_min", min(v)),
+                          ("fom_max", max(v))):
+            assert float(row[key]) == pytest.approx(want, rel=1e-5), key
+    # ranks follow the medians; resolved = disjoint ranges, at 3 repeats each p = 2/C(6,3)
+    best, nxt = point
+    assert float(best["fom_median"]) >= float(nxt["fom_median"])
+    assert float(best["p_if_equal"]) == pytest.approx(0.1)
+    disjoint = float(best["fom_min"]) > float(nxt["fom_max"])
+    assert best["resolved_vs_next"] == ("yes" if disjoint else "no")
+    assert nxt["resolved_vs_next"] == "" and rows[("pencil", "numba", "collision",
+                                                   "implicit")]["resolved_vs_next"] == ""
+    assert float(nxt["fom_ratio_to_best"]) == pytest.approx(
+        float(nxt["fom_median"]) / float(best["fom_median"]), rel=1e-5)
+
+    # the law: the one method traced at two counts, medians and exponents from the files
+    law = list(csv.DictReader(open(out / "law.csv")))
+    assert [(r["scene"], r["estimator"], int(r["photons"])) for r in law] == [
+        ("point", "collision", 5_000), ("point", "collision", 20_000)]
+    t = {n: np.median([read_result(files[("point", "collision", n, r)]).attrs["trace_seconds"]
+                       for r in range(3)]) for n in (5_000, 20_000)}
+    for row in law:
+        assert float(row["seconds_median"]) == pytest.approx(t[int(row["photons"])], rel=1e-5)
+    assert law[0]["time_exponent"] == ""
+    assert float(law[1]["time_exponent"]) == pytest.approx(
+        np.log(t[20_000] / t[5_000]) / np.log(4), rel=1e-4)
+    runs = list(csv.DictReader(open(out / "convergence_runs.csv")))
+    assert len(runs) == len(files) and {int(r["repeat"]) for r in runs} == {0, 1, 2}
     assert (out / "convergence.png").stat().st_size > 10_000
-    assert main(["study", "extremes", *files[:2], "--out-dir", str(out)]) == 0
+
+    assert main(["study", "extremes", *list(files.values())[:2], "--out-dir", str(out)]) == 0
     rows = list(csv.DictReader(open(out / "extremes.csv")))
     assert all(r["all_finite"] == "True" for r in rows)
     assert (out / "extremes.png").exists()
+
+
+def test_study_cli_needs_a_shared_photon_count(tmp_path, capsys):
+    """Methods with no photon count in common cannot be ranked: one error line, exit 2,
+    nothing written."""
+    files = []
+    for est, n in (("collision", 2_000), ("track-length", 3_000)):
+        res = simulate(scene="point", g=0.0, albedo=0.9, photons=n, seed=67, estimator=est,
+                       grid={"n_r": 5, "r_max": 2.0})
+        files.append(str(write_result(tmp_path / f"{est}.h5", res)))
+    out = tmp_path / "out"
+    assert main(["study", "convergence", *files, "--out-dir", str(out)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err[-1] == ("scatterlib: error: the point scene's methods share no photon count: "
+                       "nothing to rank")
+    assert not out.exists()
 
 
 def test_extremes_row_flags_albedo_one():

@@ -65,6 +65,16 @@ def job_counts(output: str) -> dict[str, int]:
     return counts
 
 
+def convergence_run_count(cv) -> int:
+    """Timed runs: two scenes x the distinct (method, photons, repeat) of the table's grid at
+    `photons` and the law's methods at `law.photons` (a run both ask for is traced once)."""
+    table = {(b, e, w, cv["photons"], r) for b in cv["backends"] for e in cv["estimators"]
+             for w in cv["weightings"] for r in range(cv["repeats"])}
+    law = {(m["backend"], m["estimator"], m["weighting"], n, r) for m in cv["law"]["methods"]
+           for n in cv["law"]["photons"] for r in range(cv["law"]["repeats"])}
+    return 2 * len(table | law)
+
+
 def expected_counts(config) -> dict[str, int]:
     """Jobs of every rule for a config with every scene, step and study enabled."""
     pen, pt = config["pencil"], config["point"]
@@ -80,9 +90,7 @@ def expected_counts(config) -> dict[str, int]:
         "validate_pencil": n_pen,
         "validate_point": len(pt["g"]),
         "summarize": 1,
-        # two scenes x every method x every photon count
-        "convergence_simulate": 2 * len(cv["backends"]) * len(cv["estimators"])
-        * len(cv["weightings"]) * len(cv["photons"]),
+        "convergence_simulate": convergence_run_count(cv),
         "convergence_study": 1,
         "lobe_error_simulate": len(lo["photons"]),
         "lobe_error_fit": len(lo["photons"]),
@@ -146,13 +154,14 @@ def test_simulate_commands_are_quoted(tmp_path):
     assert status == 0, out
     calls = [shlex.split(line.split(": ", 1)[1]) for line in out.splitlines()
              if line.startswith("Shell command: ") and "scatterlib simulate" in line]
-    assert len(calls) == 2 + 1 + 16 + 2 + 24  # chunks, convergence, lobe errors, extremes
+    assert len(calls) == 2 + 1 + 20 + 2 + 24  # chunks, convergence, lobe errors, extremes
     for argv in calls:
         argv = argv[argv.index("scatterlib"):argv.index(">")]
         assert argv[1] == "simulate"
         assert Path(argv[argv.index("-o") + 1]).is_relative_to(outdir), argv
         assert {"--scene", "--photons", "--seed", "--backend", "--threads", "-o"} <= set(argv)
-    chunks = [a for a in calls if "--chunk" in a]
+    # the sweep's chunks (the timed convergence runs pass --chunk too: the repeat's stream)
+    chunks = [a for a in calls if "/chunks/" in a[a.index("-o") + 1]]
     pencil = [a for a in chunks if a[a.index("--scene") + 1] == "pencil"]
     assert len(pencil) == 2
     for argv in pencil:

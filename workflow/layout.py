@@ -36,8 +36,10 @@ RESULTS = {
     "point_validation": "point/validation/g{g}",
     "summary": "summary",
     # Error against run time.
-    "convergence_run": "convergence/{scene}/{backend}_{estimator}_{weighting}_n{photons}.h5",
+    "convergence_run":
+        "convergence/{scene}/{backend}_{estimator}_{weighting}_n{photons}_r{repeat}.h5",
     "convergence_table": "convergence/study/figure_of_merit.csv",
+    "convergence_law_table": "convergence/study/law.csv",
     "convergence_runs_table": "convergence/study/convergence_runs.csv",
     "convergence_figure": "convergence/study/convergence.png",
     # Lobe-parameter uncertainty against photons.
@@ -62,6 +64,7 @@ FIELDS = {
     "estimator": "collision|track-length",
     "weighting": "implicit|analog",
     "photons": r"[0-9]+",
+    "repeat": r"[0-9]+",
 }
 
 # Log (logs/KEY.log) and benchmark (benchmarks/KEY.tsv) of each rule's job, by rule name.
@@ -73,7 +76,8 @@ LOGS = {
     "validate_point": "validate/point/g{g}",
     "validate_pencil": "validate/pencil/g{g}_a{albedo}",
     "summarize": "summarize/summary",
-    "convergence_simulate": "convergence/{scene}/{backend}_{estimator}_{weighting}_n{photons}",
+    "convergence_simulate":
+        "convergence/{scene}/{backend}_{estimator}_{weighting}_n{photons}_r{repeat}",
     "convergence_study": "convergence/study",
     "lobe_error_simulate": "lobe_errors/sim_n{photons}",
     "lobe_error_fit": "lobe_errors/fit_n{photons}",

@@ -15,8 +15,15 @@ def register(sub) -> None:
     c = s.add_parser("convergence", help="error against trace time, figure-of-merit table",
                      description="RMS relative error against exact results (point: shell "
                                  "fluence; pencil: absorption moments) against trace time, "
-                                 "per backend, estimator and weighting.")
-    c.add_argument("inputs", nargs="+", help="simulation HDF5 files of the sweep")
+                                 "per backend, estimator and weighting, each run repeated with "
+                                 "independent random streams (the files' chunk). Writes "
+                                 "convergence.png/.pdf (error against time, FOM per method), "
+                                 "figure_of_merit.csv (every method at the largest photon count "
+                                 "all methods of a scene share: FOM median and range over the "
+                                 "repeats, rank, whether the rank is resolved), law.csv (methods "
+                                 "traced at several photon counts: time and error per count, "
+                                 "local exponents) and convergence_runs.csv (every file).")
+    c.add_argument("inputs", nargs="+", help="simulation HDF5 files of the study")
     c.add_argument("--out-dir", required=True, help="folder for figure and tables")
     c.set_defaults(func=run_convergence)
     e = s.add_parser("extremes", help="table and figure of the extreme-case suite",
@@ -52,20 +59,33 @@ def run_convergence(args) -> int:
     from scatterlib.io import read_result
     from scatterlib.studies import convergence as cv
 
-    out = _out_dir(args.out_dir)
     points = []
     for i, path in enumerate(args.inputs, 1):
         print(f"study convergence: {i}/{len(args.inputs)} {path}", file=sys.stderr)
-        points.append(cv.study_point(path, read_result(path)))
+        try:
+            points.append(cv.study_point(path, read_result(path)))
+        except ValueError as exc:
+            raise ScatterlibError(f"{path}: {exc}") from None
+    try:
+        rows = cv.method_table(points)
+    except ValueError as exc:
+        raise ScatterlibError(str(exc)) from None
+    law = cv.law_table(points)
+    out = _out_dir(args.out_dir)
     cv.write_csv(out / "convergence_runs.csv", cv.points_as_rows(points))
-    rows = cv.method_table(points)
     cv.write_csv(out / "figure_of_merit.csv", rows)
+    cv.write_csv(out / "law.csv", law, cv.LAW_COLUMNS)
     cv.plot(points, str(out / "convergence"))
-    print(f"{'scene':7s} {'backend':7s} {'estimator':13s} {'weighting':9s} "
-          f"{'FOM [1/s]':>10s} {'ratio':>6s}")
+    print(f"{'scene':7s} {'backend':7s} {'estimator':13s} {'weighting':9s} {'N':>9s} "
+          f"{'FOM [1/s]':>10s} {'min':>10s} {'max':>10s} {'ratio':>6s} resolved")
     for r in rows:
         print(f"{r['scene']:7s} {r['backend']:7s} {r['estimator']:13s} {r['weighting']:9s} "
-              f"{r['fom_median']:10.4g} {r['fom_ratio_to_best']:6.2f}")
+              f"{r['photons']:9d} {r['fom_median']:10.4g} {r['fom_min']:10.4g} "
+              f"{r['fom_max']:10.4g} {r['fom_ratio_to_best']:6.2f} {r['resolved_vs_next']}")
+    for (scene, m), ex in cv.law_exponents(points).items():
+        print(f"law {scene} {', '.join(m)}: d ln t / d ln N = {ex['time'][0]:.3f} "
+              f"[{ex['time'][1]:.3f}, {ex['time'][2]:.3f}], d ln err / d ln t = "
+              f"{ex['error'][0]:.3f} [{ex['error'][1]:.3f}, {ex['error'][2]:.3f}]")
     return 0
 
 

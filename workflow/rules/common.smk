@@ -191,15 +191,33 @@ def chunk_command(wildcards, output, threads):
     )
 
 
+def timed_threads():
+    """Threads of a timed job: every core given to snakemake (`--cores`), so that it runs alone.
+
+    The local scheduler starts a job only when its threads fit in the free cores, and every
+    job holds at least one core, so a job holding all of them starts when nothing else runs
+    and nothing starts beside it. Without `--cores` (a cluster executor) the job gets
+    `resources.convergence.threads` and a node of its own (`slurm_extra`, studies.smk).
+    """
+    try:
+        return workflow.cores
+    except WorkflowError:
+        return res("convergence", "threads")
+
+
 def convergence_command(wildcards, output, threads):
-    """One timed run of the convergence study: the method is in the wildcards."""
+    """One timed run of the convergence study: method, photons and repeat in the wildcards.
+
+    Repeat r traces the random stream (seed, chunk r), so repeats are independent; the tracer
+    uses every thread the job holds (PoCL takes every core by itself).
+    """
     problem = CONVERGENCE[wildcards.scene]
     # the pencil's radiance is not what this study measures: two direction bins suffice
     grid = {"grid.n_theta": 2, "grid.n_phi": 2} if wildcards.scene == "pencil" else {}
     return simulate_command(
         output[0], threads, scene=wildcards.scene, g=problem["g"], albedo=problem["albedo"],
-        photons=wildcards.photons, backend=wildcards.backend, estimator=wildcards.estimator,
-        weighting=wildcards.weighting, sets=grid,
+        photons=wildcards.photons, chunk=wildcards.repeat, backend=wildcards.backend,
+        estimator=wildcards.estimator, weighting=wildcards.weighting, sets=grid,
     )
 
 
@@ -274,15 +292,21 @@ def summary_inputs(wildcards):
 
 
 def convergence_runs():
-    """Every (scene, backend, estimator, weighting, photons) simulation of the study."""
-    return expand(
-        rules.convergence_simulate.output[0],
-        scene=("point", "pencil"),
-        backend=CONVERGENCE["backends"],
-        estimator=CONVERGENCE["estimators"],
-        weighting=CONVERGENCE["weightings"],
-        photons=CONVERGENCE["photons"],
-    )
+    """Every timed run of the study, once: each method of the table (backends x estimators x
+    weightings) at `photons`, `repeats` times, and each `law.methods` at every `law.photons`,
+    `law.repeats` times (a run both ask for is traced once)."""
+    table = [(b, e, w, CONVERGENCE["photons"], r)
+             for b in CONVERGENCE["backends"] for e in CONVERGENCE["estimators"]
+             for w in CONVERGENCE["weightings"] for r in range(CONVERGENCE["repeats"])]
+    law = CONVERGENCE["law"]
+    law_runs = [(m["backend"], m["estimator"], m["weighting"], n, r) for m in law["methods"]
+                for n in law["photons"] for r in range(law["repeats"])]
+    runs = sorted({(scene, *run) for scene in ("point", "pencil") for run in table + law_runs})
+    return [
+        expand(rules.convergence_simulate.output[0], scene=s, backend=b, estimator=e,
+               weighting=w, photons=n, repeat=r)[0]
+        for s, b, e, w, n, r in runs
+    ]
 
 
 def extreme_runs(pattern, scenes, backends):

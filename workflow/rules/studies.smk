@@ -15,10 +15,13 @@ rule convergence_simulate:
         PATHS.benchmark("convergence_simulate")
     params:
         command=convergence_command,
-    threads: res("convergence", "threads")
+    # Timed: the job holds every core (timed_threads in common.smk), so no other job of the
+    # run shares the machine while it is timed; on SLURM it asks for a node of its own.
+    threads: timed_threads()
     resources:
         mem_mb=res("convergence", "mem_mb"),
         runtime=res("convergence", "runtime"),
+        slurm_extra="--exclusive",
     conda:
         "../envs/scatterlib.yaml"
     shell:
@@ -29,6 +32,7 @@ rule convergence_study:
     output:
         table=PATHS.result("convergence_table"),
         runs=PATHS.result("convergence_runs_table"),
+        law=PATHS.result("convergence_law_table"),
         figure=report(
             PATHS.result("convergence_figure"),
             caption="../report/convergence.rst",

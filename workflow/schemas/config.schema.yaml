@@ -184,12 +184,11 @@ properties:
     description: error-against-time study.
     type: object
     additionalProperties: false
-    required: [enabled, point, pencil, photons, backends, estimators, weightings]
+    required: [enabled, point, pencil, backends, estimators, weightings, photons, repeats, law]
     properties:
       enabled: {type: boolean}
       point: {$ref: "#/$defs/problem"}
       pencil: {$ref: "#/$defs/problem"}
-      photons: {$ref: "#/$defs/photon_list"}
       backends:
         type: array
         minItems: 1
@@ -205,6 +204,37 @@ properties:
         minItems: 1
         uniqueItems: true
         items: {enum: [implicit, analog]}
+      photons:
+        description: photons of every run of the figure-of-merit table.
+        type: integer
+        minimum: 1
+      repeats:
+        description: repeats of every run of the table (independent random streams); two or
+          more, so that every FOM has a spread.
+        type: integer
+        minimum: 2
+      law:
+        description: methods traced at several photon counts (error against time).
+        type: object
+        additionalProperties: false
+        required: [methods, photons, repeats]
+        properties:
+          methods:
+            type: array
+            uniqueItems: true
+            items:
+              type: object
+              additionalProperties: false
+              required: [backend, estimator, weighting]
+              properties:
+                backend: {enum: [numba, opencl]}
+                estimator: {enum: [collision, track-length]}
+                weighting: {enum: [implicit, analog]}
+          photons:
+            allOf:
+              - {$ref: "#/$defs/photon_list"}
+              - {minItems: 2, uniqueItems: true}
+          repeats: {type: integer, minimum: 2}
   lobe_errors:
     description: lobe-parameter uncertainty against photons at one pencil point.
     type: object
