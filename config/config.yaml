@@ -95,14 +95,15 @@ convergence:
   backends: [numba, opencl]
   estimators: [collision, track-length]
   weightings: [implicit, analog]
-  photons: 320_000
+  photons: 1_000_000
   repeats: 4
   # The law (error against time as the photons grow): these methods at every photon count,
-  # 2.5 decades, the longest runs ~10 s on the 2-core machine.
+  # 2.5 decades; the longest runs trace ~460 M collisions, ~10 s on two idle cores (numba's
+  # point scene runs at ~20 M collisions per CPU second, docs/opencl.md).
   law:
     methods:
       - {backend: numba, estimator: collision, weighting: implicit}
-    photons: [10_000, 32_000, 100_000, 320_000, 1_000_000, 3_200_000]
+    photons: [31_600, 100_000, 316_000, 1_000_000, 3_160_000, 10_000_000]
     repeats: 3
 
 # Lobe-parameter uncertainty against photons: one pencil point traced at several photon counts

@@ -1,6 +1,12 @@
 """The convergence and extreme-case studies (scatterlib study ...) on small runs."""
 
 import csv
+import json
+import os
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -210,3 +216,82 @@ def test_lobe_errors_shrink_with_photons(tmp_path):
     assert len(ratios) == 10
     assert all(2 < q < 8 for q in ratios), ratios
     assert (out / "lobe_errors.png").exists()
+
+
+# ---- the workflow's timed runs have the machine to themselves ----
+
+# A stand-in for the scatterlib CLI that records when each call ran (wall clock, after its
+# start-up and before its exit) and creates the files the call would write.
+TIMING_STAND_IN = textwrap.dedent(
+    """\
+    #!{python}
+    import json, sys, time
+    from pathlib import Path
+
+    start = time.time()
+    args = sys.argv[1:]
+    if args[0] == "simulate":
+        time.sleep(0.4)
+    if "-o" in args:
+        out = Path(args[args.index("-o") + 1])
+        out.parent.mkdir(parents=True, exist_ok=True)
+        out.write_text("stand-in")
+    if "--out-dir" in args:
+        out = Path(args[args.index("--out-dir") + 1])
+        out.mkdir(parents=True, exist_ok=True)
+        for name in ("figure_of_merit.csv", "convergence_runs.csv", "law.csv",
+                     "convergence.png"):
+            (out / name).write_text("stand-in")
+    with open({calls!r}, "a") as log:
+        log.write(json.dumps({{"args": args, "start": start, "end": time.time()}}) + "\\n")
+    """
+)
+
+
+def test_timed_runs_have_the_machine_to_themselves(tmp_path):
+    """A real (stand-in) run on 3 cores: while a timed convergence run runs, no other job
+    does, although the sweep's chunks do run side by side; each timed run traces with all 3
+    threads."""
+    root = Path(__file__).resolve().parents[1]
+    bin_dir = tmp_path / "bin"
+    bin_dir.mkdir()
+    calls = tmp_path / "calls.jsonl"
+    exe = bin_dir / "scatterlib"
+    exe.write_text(TIMING_STAND_IN.format(python=sys.executable, calls=str(calls)))
+    exe.chmod(0o755)
+    small = tmp_path / "small.yaml"
+    small.write_text(
+        f"outdir: {tmp_path / 'results'}\n"
+        "pencil: {g: [0.0], albedo: [0.5], photons: 100, chunks: 3}\n"
+        "point: {g: [0.0], albedo: [0.5], photons: 100, chunks: 3}\n"
+        "fit: {enabled: false}\nvalidate: {enabled: false}\nsummarize: {enabled: false}\n"
+        "lobe_errors: {enabled: false}\nextremes: {enabled: false}\n"
+        "convergence: {backends: [numba], estimators: [collision], weightings: [implicit],"
+        " photons: 100, repeats: 2, law: {methods: [{backend: numba, estimator: collision,"
+        " weighting: implicit}], photons: [50, 100], repeats: 2}}\n"
+    )
+    env = {**os.environ, "PATH": f"{bin_dir}{os.pathsep}{os.environ['PATH']}"}
+    proc = subprocess.run(
+        [sys.executable, "-m", "snakemake", "--nolock", "--cores", "3",
+         "--configfile", root / "config" / "config.yaml", small],
+        cwd=root, env=env, capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    jobs = [json.loads(line) for line in calls.read_text().splitlines()]
+
+    def timed(job):
+        return "/convergence/" in job["args"][job["args"].index("-o") + 1] \
+            if "-o" in job["args"] else False
+
+    def overlap(a, b):
+        return a["start"] < b["end"] and b["start"] < a["end"]
+
+    runs = [j for j in jobs if timed(j)]
+    others = [j for j in jobs if not timed(j)]
+    assert len(runs) == 2 * 4 and len(others) == 6 + 2 + 2 + 1  # chunks, merges, inspects, study
+    for run in runs:
+        assert run["args"][run["args"].index("--threads") + 1] == "3"
+        beside = [j["args"][:3] for j in jobs if j is not run and overlap(run, j)]
+        assert not beside, (run["args"], beside)
+    # the check has teeth: without the exclusive hold, jobs do share the machine
+    chunks = [j for j in others if "--chunk" in j["args"]]
+    assert any(overlap(a, b) for i, a in enumerate(chunks) for b in chunks[i + 1:])

@@ -312,7 +312,7 @@ def plot(points: list[Point], path_stem: str) -> list[str]:
     table = method_table(points)
     methods = sorted({p.method for p in points})
     colours = dict(zip(methods, plt.cm.tab10(np.arange(len(methods)) % 10)))
-    markers = dict(zip(methods, "osD^vP*Xhp<>"))
+    markers = {m: "osD^vP*Xhp<>"[i % 12] for i, m in enumerate(methods)}
     fig, axes = plt.subplots(2, len(scenes), figsize=(6.6 * len(scenes), 10.4), squeeze=False,
                              gridspec_kw={"height_ratios": [1.25, 1]})
     for col, scene in enumerate(scenes):
