@@ -96,7 +96,7 @@ def test_study_cli_writes_tables_and_figures(tmp_path):
 
     files = {}
     grid = {"n_r": 10, "r_max": 4.0}
-    for est, counts in (("collision", (5_000, 20_000)), ("track-length", (20_000,))):
+    for est, counts in (("collision", (5_000, 20_000)), ("track-length", (5_000, 20_000))):
         for n in counts:
             for r in range(3):
                 res = simulate(scene="point", g=0.0, albedo=0.9, photons=n, seed=63, chunk=r,
@@ -127,7 +127,7 @@ def test_study_cli_writes_tables_and_figures(tmp_path):
     point = sorted((r for r in rows.values() if r["scene"] == "point"),
                    key=lambda r: int(r["rank"]))
     for row in point:
-        # the table count is the largest count both point methods share: 20_000, not 5_000
+        # the table count is the larger of the two counts both point methods share
         assert int(row["photons"]) == 20_000 and int(row["repeats"]) == 3
         v = [fom[(row["estimator"], 20_000, r)] for r in range(3)]
         for key, want in (("fom_median", np.median(v)), ("fom_min", min(v)),
@@ -144,17 +144,18 @@ def test_study_cli_writes_tables_and_figures(tmp_path):
     assert float(nxt["fom_ratio_to_best"]) == pytest.approx(
         float(nxt["fom_median"]) / float(best["fom_median"]), rel=1e-5)
 
-    # the law: the one method traced at two counts, medians and exponents from the files
+    # the law: the point methods, traced at two counts; medians and exponents from the files
     law = list(csv.DictReader(open(out / "law.csv")))
     assert [(r["scene"], r["estimator"], int(r["photons"])) for r in law] == [
-        ("point", "collision", 5_000), ("point", "collision", 20_000)]
-    t = {n: np.median([read_result(files[("point", "collision", n, r)]).attrs["trace_seconds"]
-                       for r in range(3)]) for n in (5_000, 20_000)}
-    for row in law:
-        assert float(row["seconds_median"]) == pytest.approx(t[int(row["photons"])], rel=1e-5)
-    assert law[0]["time_exponent"] == ""
-    assert float(law[1]["time_exponent"]) == pytest.approx(
-        np.log(t[20_000] / t[5_000]) / np.log(4), rel=1e-4)
+        ("point", est, n) for est in ("collision", "track-length") for n in (5_000, 20_000)]
+    for est, first, second in (("collision", *law[:2]), ("track-length", *law[2:])):
+        t = {n: np.median([read_result(files[("point", est, n, r)]).attrs["trace_seconds"]
+                           for r in range(3)]) for n in (5_000, 20_000)}
+        assert float(first["seconds_median"]) == pytest.approx(t[5_000], rel=1e-5)
+        assert float(second["seconds_median"]) == pytest.approx(t[20_000], rel=1e-5)
+        assert first["time_exponent"] == ""
+        assert float(second["time_exponent"]) == pytest.approx(
+            np.log(t[20_000] / t[5_000]) / np.log(4), rel=1e-4)
     runs = list(csv.DictReader(open(out / "convergence_runs.csv")))
     assert len(runs) == len(files) and {int(r["repeat"]) for r in runs} == {0, 1, 2}
     assert (out / "convergence.png").stat().st_size > 10_000
@@ -163,6 +164,27 @@ def test_study_cli_writes_tables_and_figures(tmp_path):
     rows = list(csv.DictReader(open(out / "extremes.csv")))
     assert all(r["all_finite"] == "True" for r in rows)
     assert (out / "extremes.png").exists()
+
+
+def _synthetic(method, foms, scene="point", photons=1000):
+    return [cv.Point(f"{method}{r}", scene, 0.0, 0.9, "numba", method, "implicit", photons, r,
+                     1.0, 0.01, 0.01, f) for r, f in enumerate(foms)]
+
+
+def test_ranking_is_resolved_only_where_ranges_are_disjoint_and_unlikely_by_chance():
+    """Ranks follow the median FOM; 'yes' needs disjoint min-max ranges and p = 2/C(2n, n) <= 0.1:
+    disjoint ranges at 3 repeats each (p = 0.1) are resolved, overlapping ones are not, and
+    disjoint ranges at 3 and 2 repeats (p = 2/C(5, 2) = 0.2) are not either."""
+    points = (_synthetic("a", [10.0, 12.0, 11.0]) + _synthetic("b", [5.0, 7.0, 6.0])
+              + _synthetic("c", [4.0, 6.5, 8.0]) + _synthetic("d", [0.5, 1.5])
+              + _synthetic("e", [3.0, 2.0, 2.5]))
+    rows = cv.method_table(points)
+    assert [r["estimator"] for r in rows] == ["a", "c", "b", "e", "d"]
+    assert [r["rank"] for r in rows] == [1, 2, 3, 4, 5]
+    assert [r["resolved_vs_next"] for r in rows] == ["yes", "no", "yes", "no", ""]
+    assert [r["p_if_equal"] for r in rows[:4]] == pytest.approx([0.1, 0.1, 0.1, 0.2])
+    assert (rows[0]["fom_median"], rows[0]["fom_min"], rows[0]["fom_max"]) == (11.0, 10.0, 12.0)
+    assert rows[1]["fom_ratio_to_best"] == pytest.approx(6.5 / 11.0)
 
 
 def test_study_cli_needs_a_shared_photon_count(tmp_path, capsys):
