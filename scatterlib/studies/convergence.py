@@ -372,7 +372,8 @@ def plot(points: list[Point], path_stem: str) -> list[str]:
         handles, labels = ax.get_legend_handles_labels()
         handles.append(Line2D([], [], marker="o", mfc="none", color="grey", ls=""))
         labels.append("open: realised RMS |sim - exact| / exact, each repeat")
-        ax.legend(handles, labels, fontsize=6.5, loc="best",
+        # the law runs from upper left to lower right: the upper right stays empty
+        ax.legend(handles, labels, fontsize=6.5, loc="upper right",
                   title="filled: RMS error bar (median, min-max)", title_fontsize=7)
 
         ax = axes[1, col]
