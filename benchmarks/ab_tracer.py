@@ -14,8 +14,10 @@ they differ). The cases are those of benchmarks/bench_tracer.py; numba runs on o
 
 Both trees must share the driver's signature: numba ``trace_batches(key, starts, counts, par,
 ipar, spatial_tally, radiance_tally, scalar_sums, events, crossings_len, reset)`` and the
-``transport`` kernel's arguments (true from a8eac24 on; the other tree's tracer imports this
-tree's rng, phase, frame and kernel_params).
+``transport`` kernel's arguments, and the layout of kernel_params (tally rows, scalars,
+parameters: true from the scattering-order tallies on; the other tree's tracer imports this
+tree's rng, phase, frame and kernel_params). To compare settings of one tree (the cost of an
+optional tally) use benchmarks/ab_settings.py.
 """
 
 from __future__ import annotations
@@ -32,15 +34,16 @@ import numpy as np
 from bench_tracer import CASES  # run as a script, benchmarks/ is on sys.path
 from scatterlib.config import make_config
 from scatterlib.kernel_params import (
-    NSC, NTAL, build_params, crossings_buffer_len, n_radiance, n_space,
+    NSC, build_params, crossings_buffer_len, n_radiance, n_radiance_blocks, n_space,
+    n_spatial_rows,
 )
 from scatterlib.rng import run_key
 
 
 def numba_runner(module, par, ipar, photons):
     """A call tracing one batch of ``photons`` photons; returns (events, tally, scalars)."""
-    tal = np.zeros((1, NTAL, n_space(ipar)))
-    rad = np.zeros((1, n_radiance(ipar)))
+    tal = np.zeros((1, n_spatial_rows(ipar), n_space(ipar)))
+    rad = np.zeros((1, n_radiance_blocks(ipar) * n_radiance(ipar)))
     sc = np.zeros((1, 2, NSC))
     ev = np.zeros(1, np.int64)
     starts, counts = np.array([0], np.int64), np.array([photons], np.int64)

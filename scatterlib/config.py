@@ -16,19 +16,22 @@ from pathlib import Path
 from typing import Any
 
 from scatterlib.errors import ScatterlibError
+from scatterlib.grid import PHI_LAYOUTS
 
 SCENES = ("pencil", "point")
 BACKENDS = ("numba", "opencl")
 ESTIMATORS = ("collision", "track-length")
 WEIGHTINGS = ("implicit", "analog")
+MAX_ORDER_SPLIT = 100  # order_split: rows of the fluence by scattering order
 
 # Default tally grids (lengths in mean free paths). Pencil: the master's report's
-# rho in [0, 1.5], z in [-1, 3]; point: shells up to 10 mfp.
-DEFAULT_GRIDS: dict[str, dict[str, float | int]] = {
+# rho in [0, 1.5], z in [-1, 3]; phi bins centred on phi = 0 (scatterlib.grid.phi_edges);
+# point: shells up to 10 mfp.
+DEFAULT_GRIDS: dict[str, dict[str, float | int | str]] = {
     "pencil": {
         "rho_max": 1.5, "n_rho": 15,
         "z_min": -1.0, "z_max": 3.0, "n_z": 40,
-        "n_theta": 36, "n_phi": 36,
+        "n_theta": 36, "n_phi": 36, "phi_edges": "centred",
     },
     "point": {"r_max": 10.0, "n_r": 50},
 }
@@ -53,6 +56,8 @@ class SimConfig:
     roulette_threshold: float = 1e-2   # implicit capture: roulette when weight drops below
     roulette_survival: float = 0.1     # survival probability of the roulette
     include_uncollided: bool = False   # pencil: put the uncollided beam into `radiance`
+    orders: bool | None = None     # once/multiply scattered tallies (None: on for pencil only)
+    order_split: int = 0           # K > 1: fluence by scattering order 1, ..., K-1, >= K
     grid: dict[str, Any] = field(default_factory=dict)  # tally grid, see DEFAULT_GRIDS
 
     def to_json(self) -> str:
@@ -109,6 +114,9 @@ def _check_grid(scene: str, grid: dict[str, Any]) -> dict[str, Any]:
               f"not a {scene} grid setting (known: {', '.join(defaults)})")
     out: dict[str, Any] = {}
     for key, default in defaults.items():
+        if isinstance(default, str):  # the phi edges' layout
+            out[key] = _choice(f"grid.{key}", grid.get(key, default), PHI_LAYOUTS)
+            continue
         kind = int if isinstance(default, int) else float
         value = _as_number(f"grid.{key}", grid.get(key, default), kind)
         if key.startswith("n_") and not 1 <= value <= 100_000:
@@ -152,6 +160,8 @@ def make_config(values: dict[str, Any] | None = None, **overrides: Any) -> SimCo
             value = _choice(name, value, choices)
         elif name == "include_uncollided":
             value = _as_bool(name, value)
+        elif name == "orders":
+            value = None if value is None else _as_bool(name, value)
         elif name == "grid":
             if not isinstance(value, dict):
                 _fail("grid", f"expected a mapping, got {value!r}")
@@ -159,6 +169,8 @@ def make_config(values: dict[str, Any] | None = None, **overrides: Any) -> SimCo
             value = _as_number(name, value, int if isinstance(getattr(base, name), int) else float)
         kw[name] = value
     cfg = SimConfig(**kw)
+    if cfg.orders is None:
+        cfg.orders = cfg.scene == "pencil"
     if not abs(cfg.g) < 1:
         _fail("g", f"|g| must be < 1 (Henyey-Greenstein), got {cfg.g}")
     if not 0 <= cfg.albedo <= 1:
@@ -179,9 +191,18 @@ def make_config(values: dict[str, Any] | None = None, **overrides: Any) -> SimCo
         _fail("threads", f"must be >= 0 (0 = all cores), got {cfg.threads}")
     if not 0 < cfg.roulette_threshold < 1:
         _fail("roulette_threshold", f"must lie in (0, 1), got {cfg.roulette_threshold}")
+    if not (cfg.order_split == 0 or 2 <= cfg.order_split <= MAX_ORDER_SPLIT):
+        _fail("order_split", f"must be 0 (off) or an integer in [2, {MAX_ORDER_SPLIT}], "
+              f"got {cfg.order_split}")
     if not 0 < cfg.roulette_survival <= 1:
         _fail("roulette_survival", f"must lie in (0, 1], got {cfg.roulette_survival}")
     cfg.grid = _check_grid(cfg.scene, cfg.grid)
+    if cfg.scene == "pencil" and cfg.orders:
+        g = cfg.grid
+        nrad = 3 * g["n_rho"] * g["n_z"] * g["n_theta"] * g["n_phi"]
+        if nrad > 50_000_000:
+            _fail("grid", f"radiance tallies of {nrad} bins with orders on (total, single, "
+                  "multiple) are too large (limit 5e7; or set orders: false)")
     extent = grid_extent(cfg.scene, cfg.grid)
     if not cfg.cutoff_radius > extent:
         _fail("cutoff_radius", f"must exceed the tally grid's extent ({extent:.4g} mfp), "

@@ -18,7 +18,7 @@ import h5py
 import numpy as np
 
 from scatterlib.errors import ScatterlibError
-from scatterlib.grid import Axis
+from scatterlib.grid import ORDER_AXIS, Axis
 from scatterlib.tally import Result, Tally
 
 FORMAT = "scatterlib-simulation"
@@ -60,13 +60,18 @@ def atomic_h5(path: str | Path):
 
 
 def _scale(f: h5py.File, axis: Axis) -> None:
-    for name, values, long_name in ((axis.name, axis.centres, f"{axis.long_name} (bin centre)"),
-                                    (f"{axis.name}_edges", axis.edges,
-                                     f"{axis.long_name} (bin edges)")):
+    if axis.name == ORDER_AXIS:  # a count (scattering order 1, ..., K): integers, no edges
+        scales = ((axis.name, np.rint(axis.centres).astype(np.int64), axis.long_name),)
+    else:
+        scales = ((axis.name, axis.centres, f"{axis.long_name} (bin centre)"),
+                  (f"{axis.name}_edges", axis.edges, f"{axis.long_name} (bin edges)"))
+    for name, values, long_name in scales:
         ds = f.create_dataset(name, data=values)
         ds.make_scale(name)
         ds.attrs["units"] = axis.units
         ds.attrs["long_name"] = long_name
+        for k, v in axis.attrs.items():
+            ds.attrs[k] = v
 
 
 def write_result(path: str | Path, result: Result) -> Path:
@@ -102,6 +107,12 @@ def _decode(v):
     return v
 
 
+def _extra_attrs(ds) -> dict:
+    """A scale's attributes beyond units and long_name (and HDF5's own bookkeeping)."""
+    skip = {"units", "long_name", "CLASS", "NAME", "REFERENCE_LIST", "DIMENSION_LIST"}
+    return {k: _decode(v) for k, v in ds.attrs.items() if k not in skip}
+
+
 def read_result(path: str | Path) -> Result:
     """Read a simulation file; a one-line ScatterlibError for anything else."""
     p = Path(path)
@@ -117,8 +128,15 @@ def read_result(path: str | Path) -> Result:
         attrs = {k: _decode(v) for k, v in f.attrs.items()}
         axis_names = [n for n in ("rho", "z", "theta", "phi", "r") if n in f]
         axes = {n: Axis(n, f[f"{n}_edges"][()], _decode(f[n].attrs["units"]),
-                        _decode(f[n].attrs["long_name"]).replace(" (bin centre)", ""))
+                        _decode(f[n].attrs["long_name"]).replace(" (bin centre)", ""),
+                        _extra_attrs(f[n]))
                 for n in axis_names}
+        if ORDER_AXIS in f:
+            k = len(f[ORDER_AXIS])
+            axes[ORDER_AXIS] = Axis(ORDER_AXIS, np.arange(k + 1) + 0.5,
+                                    _decode(f[ORDER_AXIS].attrs["units"]),
+                                    _decode(f[ORDER_AXIS].attrs["long_name"]),
+                                    _extra_attrs(f[ORDER_AXIS]))
         tallies = {}
         for name, ds in f.items():
             if name in axes or name.endswith("_edges") or name.endswith("_err"):

@@ -52,6 +52,10 @@ def merge_results(results: list[Result]) -> Result:
         tallies[name] = Tally(vals, errs, t.dims, t.units, t.long_name)
     attrs = dict(first.attrs)
     for name in SCALAR_NAMES:
+        if not all(name in r.attrs for r in results):  # a file older than the scalar
+            attrs.pop(name, None)
+            attrs.pop(f"{name}_err", None)
+            continue
         attrs[name] = float(sum(f * r.attrs[name] for f, r in zip(frac, results)))
         attrs[f"{name}_err"] = float(np.sqrt(sum((f * r.attrs[f"{name}_err"]) ** 2
                                                  for f, r in zip(frac, results))))

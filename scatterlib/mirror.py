@@ -33,6 +33,8 @@ MIRRORED: tuple[Mirror, ...] = (
     Mirror("rotate", "scatterlib.frame", "turn a direction by (theta, phi) about itself"),
     Mirror("space_bin", "scatterlib.tracer_numba", "spatial bin and radius of a position"),
     Mirror("direction_bin", "scatterlib.tracer_numba", "(theta, phi) bin of a direction"),
+    Mirror("order_rows", "scatterlib.tracer_numba",
+           "tally rows of a scattering order: once / multiply scattered, fluence by order"),
     Mirror("score_collision", "scatterlib.tracer_numba",
            "collision estimator: fluence, irradiance, radiance"),
     Mirror("add_roots", "scatterlib.tracer_numba",

@@ -15,7 +15,9 @@ import numpy as np
 
 from scatterlib import __version__
 from scatterlib.config import SimConfig
-from scatterlib.kernel_params import build_params, n_radiance, n_space
+from scatterlib.kernel_params import (
+    build_params, n_radiance, n_radiance_blocks, n_space, n_spatial_rows,
+)
 from scatterlib.rng import run_key
 from scatterlib.tally import BatchAccumulator, Result, finalize
 from scatterlib.theory.cutoff import cutoff_fluence_bias
@@ -64,7 +66,8 @@ def run_simulation(cfg: SimConfig, progress: bool = False) -> Result:
     backend = make_backend(cfg, par, ipar)
     starts, counts = batch_layout(cfg.photons, cfg.batches)
     key = np.uint64(run_key(cfg.seed, cfg.chunk))
-    acc = BatchAccumulator(n_space(ipar), n_radiance(ipar))
+    acc = BatchAccumulator(n_spatial_rows(ipar), n_space(ipar),
+                           n_radiance_blocks(ipar) * n_radiance(ipar))
     bar = Progress(cfg.batches, progress)
     t0 = time.perf_counter()
     for b, (tal, rad, sc, events) in enumerate(backend.run(key, starts, counts)):
@@ -77,6 +80,7 @@ def run_simulation(cfg: SimConfig, progress: bool = False) -> Result:
         "chunk": cfg.chunk, "backend": cfg.backend, "estimator": cfg.estimator,
         "weighting": cfg.weighting, "cutoff_radius": cfg.cutoff_radius,
         "include_uncollided": int(cfg.include_uncollided),
+        "orders": int(cfg.orders), "order_split": int(cfg.order_split),
         "software_version": __version__,
         "created_utc": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
         "trace_seconds": trace_seconds, "config": cfg.to_json(),

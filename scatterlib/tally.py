@@ -15,10 +15,15 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from scatterlib.config import SimConfig
-from scatterlib.grid import axes_for, cylinder_volumes, shell_volumes, solid_angles
+from scatterlib.grid import axes_for, cylinder_volumes, order_axis, shell_volumes, solid_angles
 from scatterlib.kernel_params import (
-    NSC, NTAL, SCALAR_NAMES, T_FLUENCE, T_IRR1, T_IRR2, T_UNCOLLIDED,
+    NSC, SCALAR_NAMES, T_FLUENCE, T_IRR1, T_IRR2, T_MULTIPLE, T_ORDER, T_SINGLE, T_UNCOLLIDED,
 )
+
+# the two order classes of the order-resolved tallies: name suffix, first spatial row,
+# radiance block, what the long names say
+ORDER_CLASSES = (("single", T_SINGLE, 1, "once-scattered light"),
+                 ("multiple", T_MULTIPLE, 2, "light scattered twice or more"))
 
 
 @dataclass
@@ -44,9 +49,10 @@ class Result:
 class BatchAccumulator:
     """Accumulate finished batches (in batch order, so results are bitwise reproducible)."""
 
-    def __init__(self, n_space: int, n_rad: int):
-        self.tal_sum = np.zeros((NTAL, n_space))
-        self.tal_sq = np.zeros((NTAL, n_space))
+    def __init__(self, n_rows: int, n_space: int, n_rad: int):
+        """``n_rows`` spatial rows of ``n_space`` bins, ``n_rad`` radiance bins (all blocks)."""
+        self.tal_sum = np.zeros((n_rows, n_space))
+        self.tal_sq = np.zeros((n_rows, n_space))
         self.rad_sum = np.zeros(n_rad)
         self.rad_sq = np.zeros(n_rad)
         self.sc_sum = np.zeros(NSC)
@@ -84,38 +90,76 @@ def photon_mean_error(total: np.ndarray, sq: np.ndarray, photons: int):
 
 
 def finalize(cfg: SimConfig, acc: BatchAccumulator) -> Result:
-    """Normalise accumulated sums into the named tallies of ``cfg.scene``."""
+    """Normalise accumulated sums into the named tallies of ``cfg.scene`` (docs/file-format.md):
+    the totals; with ``cfg.orders`` the once- and multiply scattered parts (and, point scene,
+    the uncollided part); with ``cfg.order_split`` K the fluence by order 1, ..., >= K."""
     axes = axes_for(cfg.scene, cfg.grid)
     n, nb = acc.photons, acc.batches
     tal, tal_err = batch_mean_error(acc.tal_sum, acc.tal_sq, n, nb)
     tallies: dict[str, Tally] = {}
     if cfg.scene == "pencil":
+        dims = ("rho", "z")
         shape = (axes["rho"].size, axes["z"].size)
         vol = cylinder_volumes(axes["rho"].edges, axes["z"].edges)
 
         def spatial(row, units, long_name):
             return Tally(tal[row].reshape(shape) / vol, tal_err[row].reshape(shape) / vol,
-                         ("rho", "z"), units, long_name)
+                         dims, units, long_name)
 
         unc = "" if cfg.include_uncollided else ", uncollided beam excluded"
         rad, rad_err = batch_mean_error(acc.rad_sum, acc.rad_sq, n, nb)
         dom = solid_angles(axes["theta"].edges, axes["phi"].edges)
         norm = vol[:, :, None, None] * dom[None, None, :, :]
         rshape = shape + dom.shape
-        tallies["radiance"] = Tally(rad.reshape(rshape) / norm, rad_err.reshape(rshape) / norm,
-                                    ("rho", "z", "theta", "phi"), "mfp^-2 sr^-1",
-                                    f"bin-averaged scattered radiance{unc}")
+        n_rad = int(np.prod(rshape))
+
+        def radiance(block, long_name):
+            k = slice(block * n_rad, (block + 1) * n_rad)
+            return Tally(rad[k].reshape(rshape) / norm, rad_err[k].reshape(rshape) / norm,
+                         ("rho", "z", "theta", "phi"), "mfp^-2 sr^-1", long_name)
+
+        tallies["radiance"] = radiance(0, f"bin-averaged scattered radiance{unc}")
         tallies["fluence"] = spatial(T_FLUENCE, "mfp^-2", "bin-averaged fluence (all light)")
         tallies["fluence_uncollided"] = spatial(T_UNCOLLIDED, "mfp^-2",
                                                 "uncollided-beam part of the fluence")
         tallies["irradiance_rho"] = spatial(T_IRR1, "mfp^-2", "vector irradiance, rho component")
         tallies["irradiance_z"] = spatial(T_IRR2, "mfp^-2", "vector irradiance, z component")
+        if cfg.orders:
+            for suffix, row, block, what in ORDER_CLASSES:
+                tallies[f"radiance_{suffix}"] = radiance(block, f"bin-averaged radiance of the {what}")
+                tallies[f"fluence_{suffix}"] = spatial(row + T_FLUENCE, "mfp^-2",
+                                                       f"fluence of the {what}")
+                tallies[f"irradiance_rho_{suffix}"] = spatial(
+                    row + T_IRR1, "mfp^-2", f"vector irradiance of the {what}, rho component")
+                tallies[f"irradiance_z_{suffix}"] = spatial(
+                    row + T_IRR2, "mfp^-2", f"vector irradiance of the {what}, z component")
     else:
+        dims = ("r",)
         vol = shell_volumes(axes["r"].edges)
-        tallies["fluence"] = Tally(tal[T_FLUENCE] / vol, tal_err[T_FLUENCE] / vol, ("r",),
-                                   "mfp^-2", "shell-averaged fluence")
-        tallies["irradiance_r"] = Tally(tal[T_IRR1] / vol, tal_err[T_IRR1] / vol, ("r",),
-                                        "mfp^-2", "shell-averaged radial vector irradiance")
+
+        def spatial(row, units, long_name):
+            return Tally(tal[row] / vol, tal_err[row] / vol, dims, units, long_name)
+
+        tallies["fluence"] = spatial(T_FLUENCE, "mfp^-2", "shell-averaged fluence")
+        tallies["irradiance_r"] = spatial(T_IRR1, "mfp^-2",
+                                          "shell-averaged radial vector irradiance")
+        if cfg.orders:
+            tallies["fluence_uncollided"] = spatial(T_UNCOLLIDED, "mfp^-2",
+                                                    "uncollided part of the fluence")
+            for suffix, row, _, what in ORDER_CLASSES:
+                tallies[f"fluence_{suffix}"] = spatial(row + T_FLUENCE, "mfp^-2",
+                                                       f"fluence of the {what}")
+                tallies[f"irradiance_r_{suffix}"] = spatial(
+                    row + T_IRR1, "mfp^-2", f"radial vector irradiance of the {what}")
+    if cfg.order_split:
+        k = cfg.order_split
+        axes["order"] = order_axis(k)
+        rows = slice(T_ORDER, T_ORDER + k)
+        nv = vol.reshape(1, *vol.shape)
+        tallies["fluence_order"] = Tally(
+            tal[rows].reshape(k, *vol.shape) / nv, tal_err[rows].reshape(k, *vol.shape) / nv,
+            ("order",) + dims, "mfp^-2",
+            f"fluence of the light scattered 1, 2, ..., {k - 1} and {k} or more times")
     sc, sc_err = photon_mean_error(acc.sc_sum, acc.sc_sq, n)
     attrs: dict = {"photons": n, "batches": nb, "events": acc.events}
     for name, v, e in zip(SCALAR_NAMES, sc, sc_err):

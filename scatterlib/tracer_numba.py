@@ -29,11 +29,12 @@ from numba import njit, prange
 
 from scatterlib.frame import random_azimuth, rotate
 from scatterlib.kernel_params import (
-    I_ANALOG, I_N1, I_N2, I_NPH, I_NTH, I_SCENE, I_TRACK, I_UNC,
-    NSC, NTAL, P_ALB, P_CUT2, P_D1, P_D2, P_DPH, P_DTH, P_G, P_MAX1, P_RSURV, P_RTHR, P_ZMIN,
-    PATH_DIRECTION, PATH_LEN, PATH_SPACE, PATH_UX, PATH_UY, PATH_UZ, PATH_W, PATH_X, PATH_Y,
-    PATH_Z, SC_ABS, SC_ESC, SC_OUT, SC_R2, SC_RHO2, SC_Z, SC_Z2, SCENE_PENCIL,
-    T_FLUENCE, T_IRR1, T_IRR2, T_UNCOLLIDED,
+    I_ANALOG, I_N1, I_N2, I_NPH, I_NTH, I_ORDERS, I_SCENE, I_SPLIT, I_TRACK, I_UNC,
+    NSC, P_ALB, P_CUT2, P_D1, P_D2, P_DPH, P_DTH, P_G, P_MAX1, P_PHI0, P_RSURV, P_RTHR,
+    P_ZMIN, PATH_DIRECTION, PATH_LEN, PATH_SPACE, PATH_UX, PATH_UY, PATH_UZ, PATH_W, PATH_X,
+    PATH_Y, PATH_Z, R_MULTIPLE, R_SINGLE, SC_ABS, SC_ESC, SC_NSCAT, SC_OUT, SC_R2, SC_RHO2,
+    SC_Z, SC_Z2, SCENE_PENCIL, T_FLUENCE, T_IRR1, T_IRR2, T_MULTIPLE, T_ORDER, T_SINGLE,
+    T_UNCOLLIDED,
 )
 from scatterlib.phase import hg_cos_sin
 from scatterlib.rng import next_uniform, photon_stream
@@ -73,41 +74,77 @@ def space_bin(x, y, z, par, ipar):
 
 @njit(cache=True)
 def direction_bin(x, y, rho, ux, uy, uz, par, ipar):
-    """Flat (theta, phi) bin of a direction; phi measured from the local radial direction."""
+    """Flat (theta, phi) bin of a direction; phi measured from the local radial direction,
+    counted from the first phi edge P_PHI0 (0 legacy, -dphi/2 centred; x - 0.0 is x)."""
     it = int(math.acos(min(1.0, max(-1.0, uz))) / par[P_DTH])
     if it >= ipar[I_NTH]:
         it = ipar[I_NTH] - 1
     if rho > 0.0:
-        phi = math.atan2((uy * x - ux * y) / rho, (ux * x + uy * y) / rho)
+        phi = math.atan2((uy * x - ux * y) / rho, (ux * x + uy * y) / rho) - par[P_PHI0]
         if phi < 0.0:
             phi += TWO_PI
     else:
-        phi = 0.0
+        phi = 0.0 - par[P_PHI0]
     ip = int(phi / par[P_DPH])
     if ip >= ipar[I_NPH]:
         ip = ipar[I_NPH] - 1
     return it * ipar[I_NPH] + ip
 
 
+@njit(cache=True, inline='always')
+def order_rows(scatterings, ipar):
+    """(order_row, split_row) of light that has scattered ``scatterings`` times: the first of
+    the spatial rows of its order (T_SINGLE or T_MULTIPLE; -1 when uncollided or with the
+    order tallies off) and its row of the fluence by order (T_ORDER + min(n, K) - 1 for
+    order_split K; -1 when uncollided or off)."""
+    order_row = -1
+    if ipar[I_ORDERS] != 0 and scatterings > 0:
+        order_row = T_SINGLE if scatterings == 1 else T_MULTIPLE
+    split_row = -1
+    if ipar[I_SPLIT] > 0 and scatterings > 0:
+        split_row = T_ORDER + min(scatterings, ipar[I_SPLIT]) - 1
+    return order_row, split_row
+
+
 @njit(cache=True)
-def score_collision(x, y, z, ux, uy, uz, weight, uncollided, space_index, rho, par, ipar,
+def score_collision(x, y, z, ux, uy, uz, weight, scatterings, space_index, rho, par, ipar,
                     spatial_tally, radiance_tally):
     """Collision estimator (sigma_t = 1): add the weight arriving at a collision to fluence,
-    weight u.n to irradiance and weight to the radiance bin of the incoming direction."""
+    weight u.n to irradiance and weight to the radiance bin of the incoming direction; the
+    same to the rows of the light's scattering order (``scatterings`` before this collision:
+    0 uncollided, 1 once scattered, ...)."""
     pencil = ipar[I_SCENE] == SCENE_PENCIL
+    order_row, split_row = order_rows(scatterings, ipar)
     if ipar[I_TRACK] == 0:
         spatial_tally[T_FLUENCE, space_index] += weight
-        if uncollided and pencil:
+        if scatterings == 0:
             spatial_tally[T_UNCOLLIDED, space_index] += weight
+        if order_row >= 0:
+            spatial_tally[order_row + T_FLUENCE, space_index] += weight
+        if split_row >= 0:
+            spatial_tally[split_row, space_index] += weight
     if pencil:
         if rho > 0.0:
-            spatial_tally[T_IRR1, space_index] += weight * (ux * x + uy * y) / rho
+            e_rho = weight * (ux * x + uy * y) / rho
+            spatial_tally[T_IRR1, space_index] += e_rho
+            if order_row >= 0:
+                spatial_tally[order_row + T_IRR1, space_index] += e_rho
         spatial_tally[T_IRR2, space_index] += weight * uz
-        if (not uncollided) or ipar[I_UNC] != 0:
+        if order_row >= 0:
+            spatial_tally[order_row + T_IRR2, space_index] += weight * uz
+        if scatterings > 0 or ipar[I_UNC] != 0:
             direction_index = direction_bin(x, y, rho, ux, uy, uz, par, ipar)
-            radiance_tally[space_index * (ipar[I_NTH] * ipar[I_NPH]) + direction_index] += weight
+            bin_index = space_index * (ipar[I_NTH] * ipar[I_NPH]) + direction_index
+            radiance_tally[bin_index] += weight
+            if order_row >= 0:
+                block = R_SINGLE if scatterings == 1 else R_MULTIPLE
+                n_rad = ipar[I_N1] * ipar[I_N2] * (ipar[I_NTH] * ipar[I_NPH])
+                radiance_tally[block * n_rad + bin_index] += weight
     else:
-        spatial_tally[T_IRR1, space_index] += weight * (ux * x + uy * y + uz * z) / rho
+        e_r = weight * (ux * x + uy * y + uz * z) / rho
+        spatial_tally[T_IRR1, space_index] += e_r
+        if order_row >= 0:
+            spatial_tally[order_row + T_IRR1, space_index] += e_r
 
 
 @njit(cache=True)
@@ -132,9 +169,10 @@ def add_roots(a, b, c, tmax, crossings, n_crossings):
 
 
 @njit(cache=True)
-def score_track(x, y, z, ux, uy, uz, free_path, weight, uncollided, par, ipar, spatial_tally,
+def score_track(x, y, z, ux, uy, uz, free_path, weight, scatterings, par, ipar, spatial_tally,
                 crossings):
-    """Track-length estimator of fluence: add weight x (length of the flight inside each bin).
+    """Track-length estimator of fluence: add weight x (length of the flight inside each bin),
+    also to the rows of the flight's scattering order (``scatterings`` before it).
 
     ``crossings`` is scratch space for the distances along the flight at which it crosses a
     bin boundary (kernel_params.crossings_buffer_len entries)."""
@@ -201,8 +239,13 @@ def score_track(x, y, z, ux, uy, uz, free_path, weight, uncollided, par, ipar, s
         space_index, _ = space_bin(x + tm * ux, y + tm * uy, z + tm * uz, par, ipar)
         if space_index >= 0:
             spatial_tally[T_FLUENCE, space_index] += weight * length
-            if uncollided and pencil:
+            if scatterings == 0:
                 spatial_tally[T_UNCOLLIDED, space_index] += weight * length
+            order_row, split_row = order_rows(scatterings, ipar)
+            if order_row >= 0:
+                spatial_tally[order_row + T_FLUENCE, space_index] += weight * length
+            if split_row >= 0:
+                spatial_tally[split_row, space_index] += weight * length
 
 
 # absorbed_weight and scatter are inlined by numba (inline='always'): as separate calls they
@@ -291,7 +334,7 @@ def trace_photon(key, photon, par, ipar, spatial_tally, radiance_tally, crossing
     z = 0.0
     state, ux, uy, uz = source_direction(state, gamma, ipar[I_SCENE] == SCENE_PENCIL)
     weight = 1.0
-    uncollided = True
+    scatterings = 0
     a_abs = 0.0
     a_esc = 0.0
     a_out = 0.0
@@ -299,6 +342,7 @@ def trace_photon(key, photon, par, ipar, spatial_tally, radiance_tally, crossing
     a_z2 = 0.0
     a_rho2 = 0.0
     a_r2 = 0.0
+    a_nscat = 0.0
     events = 0
     while True:
         # Sample the free path: d = -ln(xi), exponential in mean free paths (sigma_t = 1)
@@ -306,7 +350,7 @@ def trace_photon(key, photon, par, ipar, spatial_tally, radiance_tally, crossing
         free_path = -math.log(xi)
         # Track-length estimator: score the whole flight before moving
         if track:
-            score_track(x, y, z, ux, uy, uz, free_path, weight, uncollided, par, ipar,
+            score_track(x, y, z, ux, uy, uz, free_path, weight, scatterings, par, ipar,
                         spatial_tally, crossings)
         # Move to the next collision; escape test at the cut-off sphere
         x += free_path * ux
@@ -324,7 +368,7 @@ def trace_photon(key, photon, par, ipar, spatial_tally, radiance_tally, crossing
                              par, ipar)
         # Collision estimator: score the weight arriving at the collision
         if space_index >= 0:
-            score_collision(x, y, z, ux, uy, uz, weight, uncollided, space_index, rho, par,
+            score_collision(x, y, z, ux, uy, uz, weight, scatterings, space_index, rho, par,
                             ipar, spatial_tally, radiance_tally)
         # Absorption: analog (all or nothing) or implicit capture; score its moments
         state, absorbed = absorbed_weight(state, gamma, weight, analog, albedo)
@@ -336,6 +380,7 @@ def trace_photon(key, photon, par, ipar, spatial_tally, radiance_tally, crossing
             a_z2 += absorbed * z * z
             a_rho2 += absorbed * (x * x + y * y)
             a_r2 += absorbed * r2
+            a_nscat += absorbed * scatterings
             if analog:
                 break
             weight -= absorbed
@@ -345,7 +390,7 @@ def trace_photon(key, photon, par, ipar, spatial_tally, radiance_tally, crossing
             break
         # Scatter: sample the HG deflection and a uniform azimuth, rotate the direction
         state, ux, uy, uz = scatter(state, gamma, ux, uy, uz, g)
-        uncollided = False
+        scatterings += 1
     # The photon's scalars
     photon_scalars[SC_ABS] = a_abs
     photon_scalars[SC_ESC] = a_esc
@@ -354,6 +399,7 @@ def trace_photon(key, photon, par, ipar, spatial_tally, radiance_tally, crossing
     photon_scalars[SC_Z2] = a_z2
     photon_scalars[SC_RHO2] = a_rho2
     photon_scalars[SC_R2] = a_r2
+    photon_scalars[SC_NSCAT] = a_nscat
     return events
 
 
@@ -408,15 +454,17 @@ class NumbaBackend:
                  record_path: int = 0):
         import numba
 
-        from scatterlib.kernel_params import n_radiance, n_space, crossings_buffer_len
+        from scatterlib.kernel_params import (
+            crossings_buffer_len, n_radiance, n_radiance_blocks, n_space, n_spatial_rows,
+        )
 
         numba.set_num_threads(threads or numba.config.NUMBA_NUM_THREADS)
         self.width = numba.get_num_threads()
         self.par, self.ipar = par, ipar
         self.record_path = int(record_path)
         self.crossings_len = crossings_buffer_len(ipar)
-        self.spatial_tally = np.zeros((self.width, NTAL, n_space(ipar)))
-        self.radiance_tally = np.zeros((self.width, n_radiance(ipar)))
+        self.spatial_tally = np.zeros((self.width, n_spatial_rows(ipar), n_space(ipar)))
+        self.radiance_tally = np.zeros((self.width, n_radiance_blocks(ipar) * n_radiance(ipar)))
         self.scalar_sums = np.zeros((self.width, 2, NSC))
         self.events = np.zeros(self.width, dtype=np.int64)
         # compile (or load from the cache) now, so trace_seconds times tracing alone

@@ -30,7 +30,8 @@ import numpy as np
 
 from scatterlib.errors import ScatterlibError
 from scatterlib.kernel_params import (
-    NSC, NTAL, PATH_LEN, crossings_buffer_len, n_radiance, n_space, opencl_defines,
+    NSC, NTAL, PATH_LEN, crossings_buffer_len, n_radiance, n_radiance_blocks, n_space,
+    n_spatial_rows, opencl_defines,
 )
 
 KERNEL_PATH = Path(__file__).with_name("kernels") / "transport.cl"
@@ -178,8 +179,10 @@ class OpenCLBackend:
         self.global_size = int(global_size or (cu * (8 if cpu else 2048)))
         self.launch_photons = int(launch_photons)
         self.record_path = int(record_path)
-        self.n_space, self.n_rad = n_space(ipar), n_radiance(ipar)
-        self.n_tally = NTAL * self.n_space + self.n_rad  # spatial rows, then radiance
+        self.n_space = n_space(ipar)
+        self.n_rows = n_spatial_rows(ipar)
+        self.n_rad = n_radiance_blocks(ipar) * n_radiance(ipar)
+        self.n_tally = self.n_rows * self.n_space + self.n_rad  # spatial rows, then radiance
         self.crossings_len = crossings_buffer_len(ipar)
         mf = cl.mem_flags
         self.par_buf = cl.Buffer(self.ctx, mf.READ_ONLY | mf.COPY_HOST_PTR,
@@ -292,7 +295,7 @@ class OpenCLBackend:
         Batch b + 1 is enqueued before batch b is handed over, so the device works while the
         caller accumulates.
         """
-        ns = NTAL * self.n_space
+        ns = self.n_rows * self.n_space
         pending = None
         for b in range(len(starts) + 1):
             if b < len(starts):
@@ -309,7 +312,7 @@ class OpenCLBackend:
                 if flag[0]:
                     self._retrace(key, int(starts[pb]), int(counts[pb]), pending[1])
                 scalar_sums = np.stack([scalars[:NSC], scalars[NSC:2 * NSC]])
-                yield (tally[:ns].reshape(NTAL, self.n_space), tally[ns:], scalar_sums,
+                yield (tally[:ns].reshape(self.n_rows, self.n_space), tally[ns:], scalar_sums,
                        int(scalars[2 * NSC]))
             pending = nxt if b < len(starts) else None
 

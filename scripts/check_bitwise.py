@@ -5,8 +5,10 @@
     PYTHONPATH=/path/to/other/tree python scripts/check_bitwise.py --write other.json
 
 Each run goes through ``scatterlib simulate`` (the command line, in-process) into a temporary
-HDF5 file; the script prints a SHA-256 of every data set (dtype, shape, bytes, attributes,
-attached dimension scales) and of every root attribute. Attributes that legitimately differ
+HDF5 file; the script prints a SHA-256 of every data set (dtype, shape, bytes, attached
+dimension scales), of every attribute of a data set (apart, so that an attribute a newer tree
+adds to an unchanged data set, the phi axis's edge layout say, shows as new, not as a changed
+data set) and of every root attribute. Attributes that legitimately differ
 between two runs of the same configuration (``created_utc``, ``trace_seconds``, ``device``,
 ``software_version``) are left out; ``config`` (the resolved settings as JSON) is compared
 setting by setting. ``--compare`` exits 1 on any difference, 0 when every run matches.
@@ -15,7 +17,8 @@ The runs cover both scenes x both backends x both estimators x both weightings, 
 beam in the radiance, and a few extremes, each with about 1e4 photons. Every setting a run
 depends on is written out in RUNS, the tally grid included, so a later change of a default
 (a new phi grid, say) does not change what is checked; a new setting can be pinned to its
-legacy value for every run with ``--set key=value``. Data sets, attributes or settings that a
+legacy value for every run with ``--set key=value`` (``--set pencil:key=value`` for the
+runs of one scene). Data sets, attributes or settings that a
 newer tree adds (scattering-order tallies, say) are listed and, with ``--allow-new``, accepted;
 anything in the reference that is missing or different is a failure.
 
@@ -84,7 +87,11 @@ def _argv(settings: dict, extra: list[str], out: Path) -> list[str]:
         else:
             argv += ["--set", f"{key}={json.dumps(value)}"]
     for item in extra:
-        argv += ["--set", item]
+        scene, sep, assignment = item.partition(":")
+        if not sep or "=" in scene:  # key=value: every run
+            argv += ["--set", item]
+        elif scene == settings["scene"]:  # scene:key=value: that scene's runs only
+            argv += ["--set", assignment]
     return argv
 
 
@@ -111,7 +118,7 @@ def fingerprint(path: Path) -> dict:
     """{'datasets': {name: sha256}, 'attrs': {name: sha256}, 'config': {...}} of one file."""
     import h5py
 
-    out: dict = {"datasets": {}, "attrs": {}, "config": {}}
+    out: dict = {"datasets": {}, "dataset_attrs": {}, "attrs": {}, "config": {}}
     with h5py.File(path, "r") as f:
         for name, v in sorted(f.attrs.items()):
             if name in IGNORED_ATTRS:
@@ -124,13 +131,13 @@ def fingerprint(path: Path) -> dict:
             ds = f[name]
             data = ds[()]
             parts = [data.dtype.str.encode(), repr(data.shape).encode(), data.tobytes()]
-            for k, v in sorted(ds.attrs.items()):
-                if k in ("DIMENSION_LIST", "REFERENCE_LIST", "CLASS", "NAME"):
-                    continue  # HDF5 dimension-scale bookkeeping; the scales are named below
-                parts += [k.encode(), _value_bytes(v)]
             for i in range(ds.ndim):
                 parts.append(",".join(s.name for s in ds.dims[i].values()).encode())
             out["datasets"][name] = _digest(*parts)
+            for k, v in sorted(ds.attrs.items()):
+                if k in ("DIMENSION_LIST", "REFERENCE_LIST", "CLASS", "NAME"):
+                    continue  # HDF5 dimension-scale bookkeeping; the scales are named above
+                out["dataset_attrs"][f"{name}/{k}"] = _digest(k.encode(), _value_bytes(v))
     return out
 
 
@@ -153,8 +160,25 @@ def run_all(names: list[str], extra: list[str]) -> dict:
 def _summary(fp: dict) -> str:
     """One hash of everything compared in a run, and the counts behind it."""
     text = json.dumps(fp, sort_keys=True).encode()
-    return (f"{len(fp['datasets'])} data sets, {len(fp['attrs'])} attributes, "
+    return (f"{len(fp['datasets'])} data sets ({len(fp['dataset_attrs'])} of their "
+            f"attributes), {len(fp['attrs'])} attributes, "
             f"sha256 {hashlib.sha256(text).hexdigest()[:16]}")
+
+
+KINDS = {"datasets": "data set", "dataset_attrs": "data set attribute", "attrs": "attribute",
+         "config": "setting"}
+
+
+def _flat_config(fp: dict) -> dict:
+    """``fp`` with its nested settings (the grid) as keys ``grid.KEY``, so that a grid
+    setting a newer tree adds shows as a new setting, not as a changed grid."""
+    config = {}
+    for key, value in fp.get("config", {}).items():
+        if isinstance(value, dict):
+            config.update({f"{key}.{k}": v for k, v in value.items()})
+        else:
+            config[key] = value
+    return {**fp, "config": config}
 
 
 def compare(ref: dict, new: dict, allow_new: bool) -> list[str]:
@@ -164,17 +188,15 @@ def compare(ref: dict, new: dict, allow_new: bool) -> list[str]:
         if run not in new:
             problems.append(f"{run}: not run in this tree")
             continue
-        n = new[run]
-        for kind in ("datasets", "attrs", "config"):
-            for key, value in r[kind].items():
+        r, n = _flat_config(r), _flat_config(new[run])
+        for kind, what in KINDS.items():
+            for key, value in r.get(kind, {}).items():
                 if key not in n[kind]:
-                    problems.append(f"{run}: {kind[:-1] if kind != 'config' else 'setting'} "
-                                    f"{key} missing")
+                    problems.append(f"{run}: {what} {key} missing")
                 elif n[kind][key] != value:
-                    problems.append(f"{run}: {kind[:-1] if kind != 'config' else 'setting'} "
-                                    f"{key} differs")
-            for key in sorted(set(n[kind]) - set(r[kind])):
-                line = f"{run}: new {kind[:-1] if kind != 'config' else 'setting'} {key}"
+                    problems.append(f"{run}: {what} {key} differs")
+            for key in sorted(set(n[kind]) - set(r.get(kind, {}))):
+                line = f"{run}: new {what} {key}"
                 if allow_new:
                     print(f"  (accepted) {line}")
                 else:
@@ -204,7 +226,9 @@ def main(argv=None) -> int:
     mode.add_argument("--compare", metavar="JSON", help="compare this tree with a reference")
     ap.add_argument("--only", help="comma list of substrings of run names (e.g. numba)")
     ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
-                    help="extra setting for every run (pin a new option to its legacy value)")
+                    help="extra setting for every run (pin a new option to its legacy value); "
+                         "SCENE:KEY=VALUE for the runs of one scene, e.g. "
+                         "pencil:grid.phi_edges=legacy")
     ap.add_argument("--allow-new", action="store_true",
                     help="accept data sets, attributes and settings the reference lacks")
     ap.add_argument("--list", action="store_true", help="list the runs and exit")
@@ -243,8 +267,7 @@ def main(argv=None) -> int:
         problems = compare(chosen, results, args.allow_new)
         for line in problems:
             print(f"  DIFFERS {line}")
-        n = sum(len(r["datasets"]) + len(r["attrs"]) + len(r["config"])
-                for r in chosen.values())
+        n = sum(len(_flat_config(r).get(kind, {})) for r in chosen.values() for kind in KINDS)
         if problems:
             print(f"check_bitwise: {len(problems)} differences")
             return 1

@@ -27,6 +27,15 @@ def grid_absorption(result) -> float:
     return float((1.0 - result.attrs["albedo"]) * np.sum(phi * vol))
 
 
+def _axis_text(name, ax) -> str:
+    if name == "order":
+        return f"order 1 .. {ax.size} (the last: {ax.size} or more scatterings)"
+    text = f"{name} {ax.size} bins in [{ax.edges[0]:.4g}, {ax.edges[-1]:.4g}] {ax.units}"
+    if "edges_layout" in ax.attrs:
+        text += f" ({ax.attrs['edges_layout']})"
+    return text
+
+
 def _pm(v, e) -> str:
     return f"{v:.6g} ± {e:.2g}"
 
@@ -48,16 +57,14 @@ def summary_lines(path: str) -> list[str]:
         f"{a['batches']} batches, cut-off radius {a['cutoff_radius']:g} mfp",
         f"tracing:    {a['events']:.4g} collisions in {a['trace_seconds']:.2f} s "
         f"({rate / 1e6:.1f} M collisions/s)",
-        "grid:       " + "; ".join(f"{n} {ax.size} bins in [{ax.edges[0]:.4g}, "
-                                   f"{ax.edges[-1]:.4g}] {ax.units}"
-                                   for n, ax in res.axes.items()),
+        "grid:       " + "; ".join(_axis_text(n, ax) for n, ax in res.axes.items()),
         "tallies:",
     ]
     for name, t in res.tallies.items():
         v = t.values
         nz = v != 0
         rel = np.median(t.errors[nz] / np.abs(v[nz])) if nz.any() else float("nan")
-        out.append(f"  {name:20s} {str(v.shape):18s} {t.units:13s} "
+        out.append(f"  {name:24s} {str(v.shape):18s} {t.units:13s} "
                    f"min {v.min():.3g}, max {v.max():.3g}, median rel. error {rel:.2g}"
                    f"   ({t.long_name})")
     absorbed, escaped = a["absorbed"], a["escaped"]
@@ -88,7 +95,29 @@ def summary_lines(path: str) -> list[str]:
     if escaped > 0 and exact is not None:
         out.append("  note: weight escaped through the cut-off sphere, so the moments "
                    "are biased low")
+    out += _scatterings_lines(a)
     return out
+
+
+def _scatterings_lines(a: dict) -> list[str]:
+    """mean_scatterings against albedo / (1 - albedo) (docs/physics.md, Scattering orders)."""
+    from scatterlib.theory import mean_scatterings
+
+    if "mean_scatterings" not in a:
+        return ["scatterings: the file predates the mean_scatterings attribute"]
+    v, e = a["mean_scatterings"], a["mean_scatterings_err"]
+    head = "scatterings per source photon, weighted by absorbed weight (docs/physics.md):"
+    if a["albedo"] >= 1:
+        return [head, f"  mean_scatterings {_pm(v, e):24s} exact: infinite at albedo 1 "
+                "(nothing is absorbed; only the cut-off sphere ends photons)"]
+    x = mean_scatterings(a["albedo"])
+    dev = (v - x) / e if e > 0 else (0.0 if v == x else float("inf"))
+    lines = [head, f"  mean_scatterings {_pm(v, e):24s} exact albedo/(1 - albedo) = {x:.6g}"
+                   f"   ({dev:+.1f} sigma)"]
+    if a["escaped"] > 0:
+        lines.append("  note: escaped weight is not counted (it was not absorbed), so the "
+                     "mean is biased low")
+    return lines
 
 
 def run(args) -> int:

@@ -82,9 +82,10 @@
 /* The numba side reads par[P_*] and ipar[I_*]; here they are copied once per work-item
  * into private memory, under the lower-case names of the P_* and I_* constants. */
 typedef struct {
-    double g, alb, cut2, rthr, rsurv, max1, zmin, d1, d2, dth, dph;
-    int scene, n1, n2, nth, nph, analog, track, unc;
+    double g, alb, cut2, rthr, rsurv, max1, zmin, d1, d2, dth, dph, phi0;
+    int scene, n1, n2, nth, nph, analog, track, unc, orders, split;
     long n_space; /* rows of the spatial tally are n_space apart (numba: a 2-d array) */
+    long n_rad;   /* blocks of the radiance tally are n_rad apart */
 } Params;
 
 INLINE Params load_params(__global const double *par, __global const long *ipar)
@@ -101,6 +102,7 @@ INLINE Params load_params(__global const double *par, __global const long *ipar)
     P.d2 = par[P_D2];
     P.dth = par[P_DTH];
     P.dph = par[P_DPH];
+    P.phi0 = par[P_PHI0];
     P.scene = (int)ipar[I_SCENE];
     P.n1 = (int)ipar[I_N1];
     P.n2 = (int)ipar[I_N2];
@@ -109,13 +111,20 @@ INLINE Params load_params(__global const double *par, __global const long *ipar)
     P.analog = ipar[I_ANALOG] != 0;
     P.track = ipar[I_TRACK] != 0;
     P.unc = ipar[I_UNC] != 0;
+    P.orders = ipar[I_ORDERS] != 0;
+    P.split = (int)ipar[I_SPLIT];
     P.n_space = (long)P.n1 * P.n2;
+    P.n_rad = P.n_space * (P.nth * P.nph);
     return P;
 }
 
 /* Fixed-point tallies: where numba writes `tally[row, i] += v`, the twin calls
  * fixed_point_add(tally + row * n_space + i, v), which adds round(v * FIXED_SCALE) to an
- * int64 bin (round to nearest; zeros cost nothing). */
+ * int64 bin (round to nearest; zeros cost nothing). Overflow bound: every value added to any
+ * bin of any row (totals, uncollided, once and multiply scattered, fluence by order, each
+ * radiance block) is one of a photon's contributions w (collision; |w u.e| <= w for the
+ * irradiance rows) or w x length (track), and a bin gets each contribution at most once, so
+ * the photon's sum of them (PH_BOUND, reduce_photons) bounds every bin of every row. */
 inline void fixed_point_add(__global long *bin, double value)
 {
     long q = (long)RINT(value * FIXED_SCALE);
@@ -258,16 +267,17 @@ INLINE int space_bin(double x, double y, double z, const Params *P, double *radi
     return ir;
 }
 
-/* Flat (theta, phi) bin of a direction; phi measured from the local radial direction. */
+/* Flat (theta, phi) bin of a direction; phi measured from the local radial direction,
+ * counted from the first phi edge P_PHI0 (0 legacy, -dphi/2 centred; x - 0.0 is x). */
 inline int direction_bin(double x, double y, double rho, double ux, double uy, double uz,
                          const Params *P)
 {
     int it = (int)(acos(fmin(1.0, fmax(-1.0, uz))) / P->dth);
     if (it >= P->nth)
         it = P->nth - 1;
-    double phi = 0.0;
+    double phi = 0.0 - P->phi0;
     if (rho > 0.0) {
-        phi = atan2((uy * x - ux * y) / rho, (ux * x + uy * y) / rho);
+        phi = atan2((uy * x - ux * y) / rho, (ux * x + uy * y) / rho) - P->phi0;
         if (phi < 0.0)
             phi += TWO_PI;
     }
@@ -277,33 +287,68 @@ inline int direction_bin(double x, double y, double rho, double ux, double uy, d
     return it * P->nph + ip;
 }
 
+/* Rows of light that has scattered `scatterings` times: *order_row, the first of the spatial
+ * rows of its order (T_SINGLE or T_MULTIPLE; -1 when uncollided or with the order tallies
+ * off), and *split_row, its row of the fluence by order (T_ORDER + min(n, K) - 1 for
+ * order_split K; -1 when uncollided or off). */
+INLINE void order_rows(long scatterings, const Params *P, int *order_row, int *split_row)
+{
+    *order_row = -1;
+    if (P->orders != 0 && scatterings > 0)
+        *order_row = scatterings == 1 ? T_SINGLE : T_MULTIPLE;
+    *split_row = -1;
+    if (P->split > 0 && scatterings > 0)
+        *split_row = T_ORDER + (int)min(scatterings, (long)P->split) - 1;
+}
+
 /* Collision estimator (sigma_t = 1): add the weight arriving at a collision to fluence,
- * weight u.n to irradiance and weight to the radiance bin of the incoming direction. */
+ * weight u.n to irradiance and weight to the radiance bin of the incoming direction; the
+ * same to the rows of the light's scattering order (`scatterings` before this collision:
+ * 0 uncollided, 1 once scattered, ...). */
 inline void score_collision(double x, double y, double z, double ux, double uy, double uz,
-                            double weight, int uncollided, int space_index, double rho,
+                            double weight, long scatterings, int space_index, double rho,
                             const Params *P, __global long *spatial_tally,
                             __global long *radiance_tally)
 {
     const long ns = P->n_space;
     int pencil = P->scene == SCENE_PENCIL;
+    int order_row, split_row;
+    order_rows(scatterings, P, &order_row, &split_row);
     if (P->track == 0) {
         fixed_point_add(spatial_tally + T_FLUENCE * ns + space_index, weight);
-        if (uncollided && pencil)
+        if (scatterings == 0)
             fixed_point_add(spatial_tally + T_UNCOLLIDED * ns + space_index, weight);
+        if (order_row >= 0)
+            fixed_point_add(spatial_tally + (order_row + T_FLUENCE) * ns + space_index, weight);
+        if (split_row >= 0)
+            fixed_point_add(spatial_tally + split_row * ns + space_index, weight);
     }
     if (pencil) {
-        if (rho > 0.0)
-            fixed_point_add(spatial_tally + T_IRR1 * ns + space_index,
-                            weight * (ux * x + uy * y) / rho);
+        if (rho > 0.0) {
+            double e_rho = weight * (ux * x + uy * y) / rho;
+            fixed_point_add(spatial_tally + T_IRR1 * ns + space_index, e_rho);
+            if (order_row >= 0)
+                fixed_point_add(spatial_tally + (order_row + T_IRR1) * ns + space_index, e_rho);
+        }
         fixed_point_add(spatial_tally + T_IRR2 * ns + space_index, weight * uz);
-        if ((!uncollided) || P->unc != 0) {
+        if (order_row >= 0)
+            fixed_point_add(spatial_tally + (order_row + T_IRR2) * ns + space_index,
+                            weight * uz);
+        if (scatterings > 0 || P->unc != 0) {
             int direction_index = direction_bin(x, y, rho, ux, uy, uz, P);
-            fixed_point_add(radiance_tally + (long)space_index * (P->nth * P->nph)
-                            + direction_index, weight);
+            long bin_index = (long)space_index * (P->nth * P->nph) + direction_index;
+            fixed_point_add(radiance_tally + bin_index, weight);
+            if (order_row >= 0) {
+                long block = scatterings == 1 ? R_SINGLE : R_MULTIPLE;
+                long n_rad = P->n_rad;
+                fixed_point_add(radiance_tally + block * n_rad + bin_index, weight);
+            }
         }
     } else {
-        fixed_point_add(spatial_tally + T_IRR1 * ns + space_index,
-                        weight * (ux * x + uy * y + uz * z) / rho);
+        double e_r = weight * (ux * x + uy * y + uz * z) / rho;
+        fixed_point_add(spatial_tally + T_IRR1 * ns + space_index, e_r);
+        if (order_row >= 0)
+            fixed_point_add(spatial_tally + (order_row + T_IRR1) * ns + space_index, e_r);
     }
 }
 
@@ -327,10 +372,11 @@ INLINE int add_roots(double a, double b, double c, double tmax, __global double 
     return n_crossings;
 }
 
-/* Track-length estimator of fluence: add weight x (length of the flight inside each bin).
+/* Track-length estimator of fluence: add weight x (length of the flight inside each bin),
+ * also to the rows of the flight's scattering order (`scatterings` before it).
  * OpenCL only: returns the sum of weight x length it scored (the overflow bound). */
 inline double score_track(double x, double y, double z, double ux, double uy, double uz,
-                          double free_path, double weight, int uncollided, const Params *P,
+                          double free_path, double weight, long scatterings, const Params *P,
                           __global long *spatial_tally, __global double *crossings)
 {
     const long ns = P->n_space;
@@ -403,9 +449,16 @@ inline double score_track(double x, double y, double z, double ux, double uy, do
         int space_index = space_bin(x + tm * ux, y + tm * uy, z + tm * uz, P, &unused);
         if (space_index >= 0) {
             fixed_point_add(spatial_tally + T_FLUENCE * ns + space_index, weight * length);
-            if (uncollided && pencil)
+            if (scatterings == 0)
                 fixed_point_add(spatial_tally + T_UNCOLLIDED * ns + space_index,
                                 weight * length);
+            int order_row, split_row;
+            order_rows(scatterings, P, &order_row, &split_row);
+            if (order_row >= 0)
+                fixed_point_add(spatial_tally + (order_row + T_FLUENCE) * ns + space_index,
+                                weight * length);
+            if (split_row >= 0)
+                fixed_point_add(spatial_tally + split_row * ns + space_index, weight * length);
             scored += weight * length; /* OpenCL only: overflow bound */
         }
     }
@@ -508,9 +561,9 @@ INLINE long trace_photon(ulong key, ulong photon, const Params *P,
     double x = 0.0, y = 0.0, z = 0.0, ux, uy, uz;
     source_direction(&state, gamma, P->scene == SCENE_PENCIL, &ux, &uy, &uz);
     double weight = 1.0;
-    int uncollided = 1;
+    long scatterings = 0;
     double a_abs = 0.0, a_esc = 0.0, a_out = 0.0, a_z = 0.0, a_z2 = 0.0;
-    double a_rho2 = 0.0, a_r2 = 0.0;
+    double a_rho2 = 0.0, a_r2 = 0.0, a_nscat = 0.0;
     double bound = 0.0; /* OpenCL only: overflow bound */
     long events = 0;
     for (;;) {
@@ -518,7 +571,7 @@ INLINE long trace_photon(ulong key, ulong photon, const Params *P,
         double free_path = -FREE_PATH_LOG(next_uniform(&state, gamma));
         /* Track-length estimator: score the whole flight before moving */
         if (track)
-            bound += score_track(x, y, z, ux, uy, uz, free_path, weight, uncollided, P,
+            bound += score_track(x, y, z, ux, uy, uz, free_path, weight, scatterings, P,
                                  spatial_tally, crossings);
         /* Move to the next collision; escape test at the cut-off sphere */
         x += free_path * ux;
@@ -538,7 +591,7 @@ INLINE long trace_photon(ulong key, ulong photon, const Params *P,
 #endif
         /* Collision estimator: score the weight arriving at the collision */
         if (space_index >= 0) {
-            score_collision(x, y, z, ux, uy, uz, weight, uncollided, space_index, rho, P,
+            score_collision(x, y, z, ux, uy, uz, weight, scatterings, space_index, rho, P,
                             spatial_tally, radiance_tally);
             bound += weight; /* OpenCL only: overflow bound */
         }
@@ -552,6 +605,7 @@ INLINE long trace_photon(ulong key, ulong photon, const Params *P,
             a_z2 += absorbed * z * z;
             a_rho2 += absorbed * (x * x + y * y);
             a_r2 += absorbed * r2;
+            a_nscat += absorbed * (double)scatterings;
             if (analog)
                 break;
             weight -= absorbed;
@@ -562,7 +616,7 @@ INLINE long trace_photon(ulong key, ulong photon, const Params *P,
             break;
         /* Scatter: sample the HG deflection and a uniform azimuth, rotate the direction */
         scatter(&state, gamma, &ux, &uy, &uz, g);
-        uncollided = 0;
+        scatterings++;
     }
     /* The photon's scalars */
     photon_scalars[SC_ABS] = a_abs;
@@ -572,6 +626,7 @@ INLINE long trace_photon(ulong key, ulong photon, const Params *P,
     photon_scalars[SC_Z2] = a_z2;
     photon_scalars[SC_RHO2] = a_rho2;
     photon_scalars[SC_R2] = a_r2;
+    photon_scalars[SC_NSCAT] = a_nscat;
     photon_scalars[PH_BOUND] = bound; /* OpenCL only: overflow bound */
     return events;
 }
@@ -581,8 +636,9 @@ INLINE long trace_photon(ulong key, ulong photon, const Params *P,
 /* Trace photons first_photon .. first_photon + n_photons - 1 (numba: trace_batches). Photon
  * i of the launch writes its scalars, overflow bound and collisions to photon_records[i]
  * (PH_LEN doubles) and, when RECORD_PATH > 0, its first collisions to paths[i]
- * (RECORD_PATH x PATH_LEN doubles). fixed_tally holds the NTAL spatial rows, then the
- * radiance bins. */
+ * (RECORD_PATH x PATH_LEN doubles). fixed_tally holds the NTAL + order_split spatial rows,
+ * then the radiance blocks (all scattered light; with orders on, once and multiply
+ * scattered). */
 __kernel void transport(ulong key, long first_photon, long n_photons,
                         __global const double *par, __global const long *ipar,
                         __global long *fixed_tally, __global double *photon_records,
@@ -591,7 +647,7 @@ __kernel void transport(ulong key, long first_photon, long n_photons,
 {
     const Params P = load_params(par, ipar);
     __global long *spatial_tally = fixed_tally;
-    __global long *radiance_tally = fixed_tally + NTAL * P.n_space;
+    __global long *radiance_tally = fixed_tally + (NTAL + P.split) * P.n_space;
     __global double *crossings = crossings_scratch + (long)get_global_id(0) * crossings_len;
     for (long i = get_global_id(0); i < n_photons; i += get_global_size(0)) {
         __global double *photon_scalars = photon_records + i * PH_LEN;

@@ -6,8 +6,11 @@ bin with an ``n x n`` product rule: Gauss-Legendre in cos(theta) (weights
 proportional to solid angle) times the midpoint rule in phi.
 
 Mirror folding. Both models are symmetric about the meridional plane
-(L(theta, phi) = L(theta, 2 pi - phi)); so is the expected radiance. Bins k and
-n_phi - 1 - k are mirror images. For any symmetric model m,
+(L(theta, phi) = L(theta, 2 pi - phi)); so is the expected radiance. The mirror
+image of a phi bin is found from its edges (reflected about phi = 0, modulo 2 pi):
+on the legacy grid (edges 0, dphi, ..., 2 pi) bins k and n_phi - 1 - k pair up; on
+the centred grid (edges -dphi/2, ..., 2 pi - dphi/2) bins k and n_phi - k, and bin 0
+(and bin n_phi/2 for even n_phi) is its own mirror image. For any symmetric model m,
 
     (m - d1)^2/s1^2 + (m - d2)^2/s2^2 = (m - dbar)^2/sf^2 + (d1 - d2)^2/(s1^2 + s2^2)
 
@@ -63,14 +66,16 @@ class AngularGrid:
         dmu = mu_hi - mu_lo
         dphi = np.diff(pe)
         omega_bin = dmu[:, None] * dphi[None, :]  # (nt, nphi) solid angles
-        # mirror pairs in phi: bin k <-> bin j with phi-interval reflected about 0 (mod 2 pi)
+        # mirror pairs in phi: bin k <-> bin j whose interval is k's reflected about phi = 0,
+        # [-hi, -lo], shifted by a multiple of 2 pi into the grid's span [pe[0], pe[0] + 2 pi)
         lo, hi = pe[:-1], pe[1:]
         two_pi = 2 * np.pi
         mirror = np.full(npf, -1)
         for k in range(npf):
-            mlo, mhi = (two_pi - hi[k]) % two_pi, (two_pi - lo[k]) % two_pi
-            if mhi == 0.0:
-                mhi = two_pi
+            mlo = pe[0] + (-hi[k] - pe[0]) % two_pi
+            if np.isclose(mlo, pe[0] + two_pi, rtol=0, atol=1e-9):
+                mlo -= two_pi  # a rounding residue just below a full turn is the first edge
+            mhi = mlo + (hi[k] - lo[k])
             j = np.nonzero(np.isclose(lo, mlo, atol=1e-9) & np.isclose(hi, mhi, atol=1e-9))[0]
             mirror[k] = j[0] if j.size else -1
         symmetric = bool(np.all(mirror >= 0))

@@ -6,9 +6,10 @@ chains themselves, which the file does not keep: it fits its bin again with
 :func:`scatterlib.lobes.pipeline.refit_bin`, the same function and settings (read back from
 the file) as ``scatterlib fit``, so its chain is the one the file summarises.
 
-Data in the phi = 0 plane are the two phi bins next to phi = 0 (the "phi = 0" side,
-theta_s = theta) and next to phi = pi (theta_s = -theta); models are shown as their
-averages over the same bins, exactly what the fit compared.
+Data in the phi = 0 plane are the phi bins nearest to phi = 0 (the "phi = 0" side,
+theta_s = theta) and to phi = pi (theta_s = -theta): on the centred phi grid the one bin
+centred there, on the legacy grid (phi = 0 an edge) the two bins beside it; models are shown
+as their averages over the same bins, exactly what the fit compared.
 """
 
 from __future__ import annotations
@@ -70,12 +71,12 @@ class _Ctx:
         self.fits = FitFile.open(fit_path)
         self.settings = FitSettings.from_attrs(self.fits.settings)
         self.grid = AngularGrid(self.sim.theta_edges, self.sim.phi_edges, self.settings.n_sub)
-        # phi bins next to 0 and next to pi
+        # phi bins nearest to 0 and to pi: one centred there, or the two beside it
         pc = self.grid.phi_centre
         d0 = np.abs(np.angle(np.exp(1j * pc)))
-        self.k0 = list(np.argsort(d0)[:2])
+        self.k0 = list(np.flatnonzero(d0 <= d0.min() + 1e-9))
         dpi = np.abs(np.angle(np.exp(1j * (pc - np.pi))))
-        self.kpi = list(np.argsort(dpi)[:2])
+        self.kpi = list(np.flatnonzero(dpi <= dpi.min() + 1e-9))
 
     def has(self, model, variant):
         return self.fits.has(model, variant)
@@ -285,7 +286,8 @@ def _sample_grid(ctx, arr, omega):
     """Value of the (theta, phi) bin containing each direction omega[..., 3] (nearest-bin lookup)."""
     g = ctx.grid
     th = np.arccos(np.clip(omega[..., 2], -1, 1))
-    ph = np.mod(np.arctan2(omega[..., 1], omega[..., 0]), 2 * np.pi)
+    ph = g.phi_edges[0] + np.mod(np.arctan2(omega[..., 1], omega[..., 0]) - g.phi_edges[0],
+                                 2 * np.pi)  # in the grid's span (centred grid: from -dphi/2)
     it = np.clip(np.searchsorted(g.theta_edges, th) - 1, 0, g.n_theta - 1)
     ip = np.clip(np.searchsorted(g.phi_edges, ph) - 1, 0, g.n_phi - 1)
     return arr[it, ip]
