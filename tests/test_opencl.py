@@ -70,7 +70,7 @@ def test_kernel_gets_every_index_constant():
 
     src = kernel_source()
     for name in dir(kp):
-        if name.startswith(("P_", "I_", "T_", "SC_", "SCENE_", "PATH_")) and isinstance(
+        if name.startswith(("P_", "I_", "T_", "R_", "SC_", "SCENE_", "PATH_")) and isinstance(
                 getattr(kp, name), int):
             assert f"#define {name} {getattr(kp, name)}\n" in src, name
     # the .cl file itself defines none of them: one source of truth
@@ -160,7 +160,7 @@ def _assert_same_tallies(kw, grid, photons):
     assert cl.attrs["events"] == nb.attrs["events"]
     assert "OpenCL" in cl.attrs["device"]
     for name in ("absorbed", "escaped", "absorbed_outside_grid", "mean_z", "mean_z2",
-                 "mean_rho2", "mean_r2"):
+                 "mean_rho2", "mean_r2", "mean_scatterings"):
         for s in ("", "_err"):
             assert cl.attrs[name + s] == pytest.approx(nb.attrs[name + s], rel=1e-11,
                                                        abs=1e-300), name + s
@@ -185,13 +185,15 @@ def test_same_seed_same_tallies_as_numba(kw):
 
 
 @needs_device
+@pytest.mark.parametrize("phi_edges", ["centred", "legacy"])
 @pytest.mark.parametrize("kw", [SAME_SEED[0], SAME_SEED[2]],
                          ids=lambda kw: "-".join(map(str, kw.values())))
-def test_same_seed_same_tallies_default_direction_grid(kw):
-    """The default 36 x 36 direction grid: every (theta, phi) bin, including phi bins 0 and
-    35 where once-scattered light lies in the meridional plane (its phi is decided by the
-    sign of a rounding residual), is scored by both backends or by neither."""
-    nb = _assert_same_tallies(kw, DEFAULT_DIRECTION_GRID, 3000)
+def test_same_seed_same_tallies_default_direction_grid(kw, phi_edges):
+    """The default 36 x 36 direction grid: every (theta, phi) bin is scored by both backends
+    or by neither. Centred phi bins (the default): bin 0 holds the once-scattered light of the
+    meridional plane (radiance_single nowhere else). Legacy edges: that light lies on the edge
+    phi = 0, in bin 0 or 35 by the sign of a rounding residual, which both must share."""
+    nb = _assert_same_tallies(kw, dict(DEFAULT_DIRECTION_GRID, phi_edges=phi_edges), 3000)
     rad = nb.tallies["radiance"].values
     assert rad.shape[-2:] == (36, 36)
     phi_scored = (rad != 0).any(axis=tuple(range(rad.ndim - 1)))

@@ -61,6 +61,16 @@ def _save(fig, outdir, name, paths):
     paths.extend(save_figure(fig, os.path.join(outdir, name)))
 
 
+def plane_bins(grid: AngularGrid) -> tuple[list, list]:
+    """(bins at phi = 0, bins at phi = pi): the one bin centred there, or the two beside it
+    when the angle is an edge (phi = 0 on the legacy grid)."""
+    pc = grid.phi_centre
+    d0 = np.abs(np.angle(np.exp(1j * pc)))
+    dpi = np.abs(np.angle(np.exp(1j * (pc - np.pi))))
+    return (np.flatnonzero(d0 <= d0.min() + 1e-9).tolist(),
+            np.flatnonzero(dpi <= dpi.min() + 1e-9).tolist())
+
+
 class _Ctx:
     """Simulation + fits, with helpers to evaluate the fitted models in any bin."""
 
@@ -71,12 +81,7 @@ class _Ctx:
         self.fits = FitFile.open(fit_path)
         self.settings = FitSettings.from_attrs(self.fits.settings)
         self.grid = AngularGrid(self.sim.theta_edges, self.sim.phi_edges, self.settings.n_sub)
-        # phi bins nearest to 0 and to pi: one centred there, or the two beside it
-        pc = self.grid.phi_centre
-        d0 = np.abs(np.angle(np.exp(1j * pc)))
-        self.k0 = list(np.flatnonzero(d0 <= d0.min() + 1e-9))
-        dpi = np.abs(np.angle(np.exp(1j * (pc - np.pi))))
-        self.kpi = list(np.flatnonzero(dpi <= dpi.min() + 1e-9))
+        self.k0, self.kpi = plane_bins(self.grid)
 
     def has(self, model, variant):
         return self.fits.has(model, variant)
