@@ -1,7 +1,7 @@
 """Collisions per second of each scene and backend, with the full tally on.
 
     python benchmarks/bench_tracer.py [--photons N] [--threads T] [--backends numba,opencl]
-                                      [--repeat R]
+                                      [--repeat R] [--set KEY=VALUE ...]
 
 Prints one line per (scene, backend, estimator, weighting): collisions per second of wall
 time (best of R runs after a warm-up that compiles the kernels), the ratio to the first line,
@@ -17,7 +17,7 @@ import argparse
 import sys
 import time
 
-from scatterlib.config import make_config
+from scatterlib.config import apply_assignment, make_config, parse_assignment
 from scatterlib.errors import ScatterlibError
 from scatterlib.simulate import run_simulation
 
@@ -30,19 +30,36 @@ CASES = [  # (scene, g, albedo, estimator, weighting, photon factor)
 ]
 
 
-def rate(backend, scene, g, albedo, estimator, weighting, photons, threads, repeat):
-    """(collisions per wall second, per CPU-second, device), best of ``repeat`` runs."""
+def rate(backend, scene, g, albedo, estimator, weighting, photons, threads, repeat,
+         settings=()):
+    """(collisions per wall second, per CPU-second, device), best of ``repeat`` runs;
+    ``settings``: extra KEY=VALUE settings (as ``scatterlib simulate --set``)."""
     best = best_cpu = 0.0
     for _ in range(repeat):
-        cfg = make_config(scene=scene, g=g, albedo=albedo, photons=photons, seed=7,
-                          backend=backend, estimator=estimator, weighting=weighting,
-                          threads=threads, batches=32)
+        values = dict(scene=scene, g=g, albedo=albedo, photons=photons, seed=7,
+                      backend=backend, estimator=estimator, weighting=weighting,
+                      threads=threads, batches=32)
+        for item in settings:
+            apply_assignment(values, *parse_assignment(item))
+        cfg = make_config(values)
         cpu0 = time.process_time()
         res = run_simulation(cfg)
         cpu = time.process_time() - cpu0
         best = max(best, res.attrs["events"] / res.attrs["trace_seconds"])
         best_cpu = max(best_cpu, res.attrs["events"] / max(cpu, 1e-9))
     return best, best_cpu, res.attrs.get("device", "")
+
+
+def scene_settings(items, scene):
+    """The KEY=VALUE items that apply to ``scene``: plain ones and SCENE:KEY=VALUE ones."""
+    out = []
+    for item in items:
+        head, sep, rest = item.partition(":")
+        if not sep or "=" in head:
+            out.append(item)
+        elif head == scene:
+            out.append(rest)
+    return out
 
 
 def main(argv=None) -> int:
@@ -53,6 +70,9 @@ def main(argv=None) -> int:
     ap.add_argument("--backends", default="numba,opencl")
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--cases", default="all", help="comma list of case numbers, or all")
+    ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                    help="extra setting of every run, e.g. orders=false (repeatable; "
+                         "SCENE:KEY=VALUE for one scene's runs)")
     args = ap.parse_args(argv)
     cases = CASES if args.cases == "all" else [CASES[int(i)] for i in args.cases.split(",")]
     ref = None
@@ -65,10 +85,11 @@ def main(argv=None) -> int:
         for scene, g, albedo, est, wt, fac in cases:
             photons = int(args.photons * fac)
             try:
+                extra = scene_settings(args.set, scene)
                 # warm-up: compiles / builds the kernel
-                rate(backend, scene, g, albedo, est, wt, 1000, args.threads, 1)
+                rate(backend, scene, g, albedo, est, wt, 1000, args.threads, 1, extra)
                 r, r_cpu, dev = rate(backend, scene, g, albedo, est, wt, photons,
-                                     args.threads, args.repeat)
+                                     args.threads, args.repeat, extra)
             except ScatterlibError as exc:
                 print(f"{backend:8s} {scene:7s} skipped: {exc}")
                 continue

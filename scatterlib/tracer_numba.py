@@ -6,6 +6,9 @@ collision (:func:`score_collision`; or the track-length estimator of fluence for
 :func:`score_track`), applies implicit capture with Russian roulette or analog absorption,
 and scatters with the Henyey-Greenstein sampler of :mod:`scatterlib.phase` and the rotation
 of :mod:`scatterlib.frame`. Photons crossing the cut-off sphere are recorded as escaped.
+The photon counts its scatterings; :func:`order_rows` routes each contribution also to the
+rows of its scattering order (uncollided, once, twice or more; the fluence by order), and
+each absorption adds absorbed weight x scatterings to the photon's ``mean_scatterings``.
 Conventions and estimators: docs/physics.md, "Estimators and normalisation".
 
 ``scatterlib/kernels/transport.cl`` mirrors this module function for function, under the

@@ -434,3 +434,20 @@ def test_point_order_tallies_agree_with_other_seeds(g, albedo, opencl_backend):
     report = "; ".join(f"{n}: chi2/dof {c / d:.3f} dof {d}" for n, c, d, _, _ in rows)
     print(report)
     assert all(d > 0 and lo < c < hi for _, c, d, lo, hi in rows), report
+
+
+def test_inspect_prints_mean_scatterings_against_exact(tmp_path, capsys):
+    from scatterlib.cli import main
+    from scatterlib.io import read_result
+
+    out = tmp_path / "o.h5"
+    assert main(["simulate", "--photons", "2000", "--albedo", "0.8", "-o", str(out),
+                 "--quiet", "--set", "grid.n_theta=2", "--set", "grid.n_phi=2"]) == 0
+    capsys.readouterr()
+    assert main(["inspect", str(out)]) == 0
+    text = capsys.readouterr().out
+    a = read_result(out).attrs
+    z = (a["mean_scatterings"] - 4.0) / a["mean_scatterings_err"]
+    line = next(x for x in text.splitlines() if x.strip().startswith("mean_scatterings"))
+    assert "exact albedo/(1 - albedo) = 4" in line and f"({z:+.1f} sigma)" in line, line
+    assert "phi 2 bins in [-1.571, 4.712] rad (centred)" in text
