@@ -25,9 +25,10 @@ once-scattered light inside the grid (a sphere is convex: a flight ending inside
 left it). mean_scatterings: within 4 sigma of albedo / (1 - albedo).
 
 False-alarm rates (under the reference laws; the seeds are fixed, so a pass is reproducible):
-chi2 tests two-sided at 1e-4 per tail, 2 x 2 x (3 pencil quantities + 1 bonus) per pencil case
-(5 cases) and 2 x 2 x 2 per point case (3 cases): about 100 tails, 1e-2 for the file; z-tests
-at 4 sigma (6.3e-5 each), 8 totals and 7 mean_scatterings: 1e-3. The dof x F(dof, 31)
+chi2 tests two-sided at 1e-4 per tail: 6 statistics per pencil case (5 cases), 1 on the legacy
+grid, 3 per point case (3 cases), 5 tallies x 2 cases of OpenCL against numba: 100 tails, 1e-2
+for the file; z-tests at 4 sigma (6.3e-5 each): 8 grid totals and 7 mean_scatterings cases
+(run on both backends with the same photons, so 7 independent): 1e-3. The dof x F(dof, 31)
 reference is wider than the law of a sum of independent F(1, 31) terms, so its false-alarm
 rate is below the nominal one.
 """
