@@ -4,7 +4,7 @@ numba and OpenCL C cannot share source, so ``scatterlib/kernels/transport.cl`` m
 numba modules function for function: :data:`MIRRORED` names each function, the numba
 module that defines it and what it does, in the order both sides define them (rng, phase,
 frame, then the tracer). :data:`NUMBA_ONLY` and :data:`OPENCL_ONLY` list the functions that
-have no twin, and why. ``tests/test_mirror.py`` fails when a mirrored function is missing on
+have no twin, and why. ``tests/unit/test_mirror.py`` fails when a mirrored function is missing on
 either side or out of order, when either side defines a function no list names, and when the
 table in docs/opencl.md ("Function table") differs from :func:`markdown_table`;
 ``python -m scatterlib.mirror`` prints that table.

@@ -1,7 +1,7 @@
 """The results layout of the scatterlib workflow: every path a rule writes, in one table.
 
 The rules (through ``workflow/rules/common.smk``) and the checks of a finished run
-(``tests/test_workflow_outputs.py``) both take their paths from here, so the layout is written
+(``tests/workflow/test_workflow_outputs.py``) both take their paths from here, so the layout is written
 down once. Plain Python, no snakemake objects, so that a test can import it.
 
 A path is named by its entry in :data:`RESULTS` (results) or :data:`LOGS` (one log and one

@@ -3,7 +3,7 @@
  * The mirror image of the numba tracer: scatterlib/rng.py, phase.py, frame.py and
  * tracer_numba.py, function for function, under the same names and in the same order
  * (table: docs/opencl.md, "Function table"; the one list of mirrored names is
- * scatterlib/mirror.py, and tests/test_mirror.py fails when a name is missing on either
+ * scatterlib/mirror.py, and tests/unit/test_mirror.py fails when a name is missing on either
  * side). Where numba returns the advanced random state, `state, x = f(state, gamma, ...)`,
  * the twin takes `ulong *state`; results that numba returns as a tuple come back through
  * pointers. Expressions are written in the same order as the numba code and contraction

@@ -9,7 +9,7 @@
   the 0.9999 quantile of chi2(dof) (false alarm 1e-4 per comparison; errors are batch-means
   estimates with 31 dof, whose inflation of chi2 by about 7 % is allowed for by using the
   quantile of dof * F(dof, 31) instead); a bin with signal in one run only must be one the
-  other run could have missed (tests/compare.py: false alarm below 8e-5 per such bin; the
+  other run could have missed (tests/helpers/compare.py: false alarm below 8e-5 per such bin; the
   pencil comparisons have up to ~400 sparse one-sided bins, mostly at levels far below the
   limit, where the bound is loose).
 """
@@ -19,7 +19,7 @@ import pytest
 from scipy import stats
 
 from scatterlib.cli.inspect import grid_absorption
-from tests.compare import compare_results
+from tests.helpers.compare import compare_results
 from tests.conftest import simulate
 
 
@@ -37,7 +37,7 @@ def test_point_energy_balance(albedo, g, backend):
 def assert_agree(r1, r2, name, nbatches=32):
     """Tally ``name`` of two independent runs agrees: chi2 over the bins with signal in both
     below the 0.9999 quantile, bins with signal in one run only such that the other run could
-    have missed them (tests/compare.py)."""
+    have missed them (tests/helpers/compare.py)."""
     c = compare_results(r1, r2, name)
     limit = c.dof * stats.f.ppf(0.9999, c.dof, nbatches - 1)
     assert c.dof > 0 and c.chi2 < limit and c.one_sided_ok(), (name, c.describe(), limit)

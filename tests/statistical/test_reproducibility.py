@@ -47,7 +47,7 @@ def test_slicing_batches_does_not_change_result(monkeypatch):
 
 
 def test_numba_path_recording_leaves_the_photons_unchanged():
-    """Path recording (tests/test_opencl.py compares the backends' recorded paths) changes no
+    """Path recording (tests/statistical/test_opencl.py compares the backends' recorded paths) changes no
     photon: the collisions and scalars of recorded photons sum to those of the same photons
     traced as a batch without recording (the batch sums photons in the same order)."""
     from scatterlib.kernel_params import build_params

@@ -5,13 +5,13 @@ For g in {0, 0.9, -0.7} x albedo in {0.5, 0.99}, a numba run (seed 41) and an Op
 irradiance_rho, irradiance_z; point: fluence, irradiance_r) the chi-square of the bin-by-bin
 difference over the bins with signal in both is compared with both tails of its reference
 distribution. The errors are batch-means estimates with 31 dof each, so the reference for
-chi2/dof is F(dof, 31) (as in tests/test_balance.py) rather than chi2(dof)/dof. A bin with
-signal in one run only must be one the other run could have missed (tests/compare.py), so a
+chi2/dof is F(dof, 31) (as in tests/statistical/test_balance.py) rather than chi2(dof)/dof. A bin with
+signal in one run only must be one the other run could have missed (tests/helpers/compare.py), so a
 backend that never scores some bins (a phi bin, a rho ring) fails instead of losing them.
 
 False-alarm rate: 1e-4 per tail per tally, 6 x 7 = 42 tallies, two tails: 8.4e-3 for the file
 (under normality; seeds are fixed, so a pass is reproducible); plus below 8e-5 per one-sided
-bin (tests/compare.py; these runs have up to ~100). The lower tail catches runs
+bin (tests/helpers/compare.py; these runs have up to ~100). The lower tail catches runs
 that are not independent (a seed ignored: chi2 = 0).
 """
 
@@ -19,7 +19,7 @@ import numpy as np
 import pytest
 from scipy import stats
 
-from tests.compare import compare_results
+from tests.helpers.compare import compare_results
 from tests.conftest import require_opencl, simulate
 
 pytestmark = pytest.mark.opencl

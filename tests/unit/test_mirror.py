@@ -4,7 +4,7 @@ Static checks of the sources, no device needed: every mirrored function is defin
 sides, in the same order; every function either side defines is mirrored or listed as
 belonging to one side only (OpenCL-only ones between the kernel's OPENCL ONLY fences); the
 table in docs/opencl.md is the one generated from the list. The two sides' behaviour is
-compared by tests/test_opencl.py (recorded paths and tallies of the same photons).
+compared by tests/statistical/test_opencl.py (recorded paths and tallies of the same photons).
 """
 
 from __future__ import annotations
@@ -20,7 +20,7 @@ from scatterlib.mirror import (
 )
 from scatterlib.tracer_opencl import KERNEL_PATH
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 MIRRORED_NAMES = [m.name for m in MIRRORED]
 
 

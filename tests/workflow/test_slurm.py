@@ -30,7 +30,7 @@ import numpy as np
 import pytest
 import yaml
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 PROFILE = ROOT / "profiles" / "slurm"
 CI_CONFIG = ROOT / "config" / "ci.yaml"
 DEFAULT_CONFIG = ROOT / "config" / "config.yaml"

@@ -49,7 +49,7 @@ from scipy import stats
 from scatterlib import theory as th
 from scatterlib.io import read_result, write_result
 from tests.conftest import simulate
-from tests.geometry import ring_slab_volumes, solid_angles_from_edges
+from tests.helpers.geometry import ring_slab_volumes, solid_angles_from_edges
 
 ALPHA = 1e-3       # false-alarm rate per statistical test case
 NBATCH = 32        # batches per run: batch-means errors have NBATCH - 1 dof

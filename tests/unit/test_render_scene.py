@@ -176,7 +176,7 @@ def test_bvh_against_brute_force():
 
 def test_mesh_cube_renders_like_the_box(tmp_path):
     # the same unit cube as a closed OBJ mesh and as a box: same image within errors
-    from _render_util import block_z
+    from tests.helpers.render_scenes import block_z
 
     from scatterlib.render import render
 

@@ -11,12 +11,12 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from _render_util import Z_MAX, halfspace_scene, image_mean, pixel_chi2_bound
+from tests.helpers.render_scenes import Z_MAX, halfspace_scene, image_mean, pixel_chi2_bound
 
 from scatterlib.render import load_scene, parse_scene, render
 from scatterlib.theory.hfunction import h_function, halfspace_albedo
 
-EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "scenes" / "halfspace_env.yaml"
+EXAMPLE = Path(__file__).resolve().parents[2] / "examples" / "scenes" / "halfspace_env.yaml"
 
 
 def test_example_scene_every_pixel_is_the_halfspace_albedo():

@@ -1,5 +1,5 @@
-"""Bin-by-bin comparison of two independent runs' tallies (tests/test_balance.py,
-tests/test_opencl_chi2.py), without dropping the bins where only one run has signal.
+"""Bin-by-bin comparison of two independent runs' tallies (tests/statistical/test_balance.py,
+tests/statistical/test_opencl_chi2.py), without dropping the bins where only one run has signal.
 
 Bins with signal (a non-zero value) in both runs enter the chi-square of the difference,
 sum (v1 - v2)^2 / (e1^2 + e2^2), whose reference distribution is dof * F(dof, nb - 1) for
@@ -73,6 +73,6 @@ def compare(t1, t2, unit1, unit2) -> Comparison:
 
 def compare_results(r1, r2, name: str) -> Comparison:
     """:func:`compare` of tally ``name`` of two results."""
-    from tests.geometry import score_unit
+    from tests.helpers.geometry import score_unit
 
     return compare(r1.tallies[name], r2.tallies[name], score_unit(r1, name), score_unit(r2, name))

@@ -24,7 +24,7 @@ from pathlib import Path
 import pytest
 import yaml
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 DEFAULT = ROOT / "config" / "config.yaml"
 CI = ROOT / "config" / "ci.yaml"
 
@@ -303,7 +303,7 @@ def test_rerun_only_what_changed(tmp_path, fake_cli):
         f"outdir: {outdir}\n"
         "pencil: {g: [0.0, 0.9], albedo: [0.5, 0.9], photons: 100, chunks: 2}\n"
         "point: {g: [0.0, 0.9], albedo: [0.5], photons: 100, chunks: 3}\n"
-        # The studies have tests of their own (tests/test_studies.py).
+        # The studies have tests of their own (tests/commands/test_study_cli.py).
         "convergence: {enabled: false}\n"
         "lobe_errors: {enabled: false}\n"
         "extremes: {enabled: false}\n"

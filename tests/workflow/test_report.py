@@ -10,7 +10,7 @@ rendered as empty text, so a misspelt config key or wildcard leaves a silent gap
 - every caption renders with ``StrictUndefined`` (a missing key fails) against the default
   and the CI config, for every branch on the figure name it has, each branch giving its own
   text, and no Jinja syntax is left over.
-The built report of a real run is checked in tests/test_workflow_outputs.py. Deterministic.
+The built report of a real run is checked in tests/workflow/test_workflow_outputs.py. Deterministic.
 """
 
 from __future__ import annotations
@@ -23,7 +23,7 @@ from types import SimpleNamespace
 import jinja2
 import pytest
 
-from tests.test_workflow import CI, DEFAULT, ROOT, layout
+from tests.workflow.test_workflow import CI, DEFAULT, ROOT, layout
 
 RULES = sorted((ROOT / "workflow" / "rules").glob("*.smk"))
 CAPTIONS = sorted((ROOT / "workflow" / "report").glob("*.rst"))

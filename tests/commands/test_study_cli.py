@@ -274,7 +274,7 @@ def test_timed_runs_have_the_machine_to_themselves(tmp_path):
     """A real (stand-in) run on 3 cores: while a timed convergence run runs, no other job
     does, although the sweep's chunks do run side by side; each timed run traces with all 3
     threads."""
-    root = Path(__file__).resolve().parents[1]
+    root = Path(__file__).resolve().parents[2]
     bin_dir = tmp_path / "bin"
     bin_dir.mkdir()
     calls = tmp_path / "calls.jsonl"

@@ -13,7 +13,7 @@ import math
 
 import numpy as np
 import pytest
-from _render_util import block_z
+from tests.helpers.render_scenes import block_z
 from scipy import stats
 
 from scatterlib.render import parse_scene, render

@@ -14,7 +14,7 @@ import pytest
 
 from scatterlib.render import load_scene, parse_scene, read_h5, render
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 EXAMPLE = ROOT / "examples" / "scenes" / "halfspace_env.yaml"
 
 BEAM = {"unit": "mfp",

@@ -11,7 +11,7 @@
 - Same seed on OpenCL: bitwise identical output whatever the work-group or global size.
 - Fixed-point overflow guard: a launch whose bound is too large is retraced in halves.
 These are deterministic checks (fixed seeds), not statistical ones; the statistical agreement
-of the two backends with different seeds is tests/test_opencl_chi2.py.
+of the two backends with different seeds is tests/statistical/test_opencl_chi2.py.
 """
 
 from __future__ import annotations

@@ -10,8 +10,8 @@ Deterministic checks (fixed seeds; they fail only on a bug):
   the on-axis, theta-bin-0 part;
 - the once-scattered radiance lies in phi bin 0 of the centred grid and nowhere else (in the
   first and last bin of the legacy grid);
-- numba and OpenCL give the same new tallies with the same seed (tests/test_opencl.py's
-  comparison) and agree statistically with different seeds (tests/test_opencl_chi2.py's).
+- numba and OpenCL give the same new tallies with the same seed (tests/statistical/test_opencl.py's
+  comparison) and agree statistically with different seeds (tests/statistical/test_opencl_chi2.py's).
 
 Statistical checks against the exact once-scattered light (scatterlib.theory.single):
 with the collision estimator each source photon adds at most one once-scattered collision
@@ -402,9 +402,9 @@ def opencl_backend():
     dict(scene="point", g=0.9, albedo=0.7, orders=True, estimator="track-length"),
 ], ids=["pencil-split", "pencil-track-legacy", "point-split", "point-track"])
 def test_same_seed_order_tallies_as_numba(kw, opencl_backend):
-    """tests/test_opencl.py's same-seed comparison (every tally to 1e-8, the same bins
+    """tests/statistical/test_opencl.py's same-seed comparison (every tally to 1e-8, the same bins
     non-empty, scalars to 1e-11) on the order tallies, mean_scatterings included."""
-    from tests.test_opencl import _assert_same_tallies
+    from tests.statistical.test_opencl import _assert_same_tallies
 
     kw = dict(kw)
     if kw["scene"] == "pencil":
@@ -421,9 +421,9 @@ def test_same_seed_order_tallies_as_numba(kw, opencl_backend):
 @pytest.mark.opencl
 @pytest.mark.parametrize("g,albedo", [(0.9, 0.5), (-0.7, 0.99)])
 def test_point_order_tallies_agree_with_other_seeds(g, albedo, opencl_backend):
-    """tests/test_opencl_chi2.py's chi-square (both tails, dof x F(dof, 31), 1e-4 per tail)
+    """tests/statistical/test_opencl_chi2.py's chi-square (both tails, dof x F(dof, 31), 1e-4 per tail)
     on the point scene's order tallies (its own cases run the pencil ones: on by default)."""
-    from tests.test_opencl_chi2 import PHOTONS, chi2_both_tails
+    from tests.statistical.test_opencl_chi2 import PHOTONS, chi2_both_tails
 
     kw = dict(scene="point", g=g, albedo=albedo, photons=PHOTONS[albedo], batches=NBATCH,
               orders=True, grid={"n_r": 20})

@@ -5,7 +5,7 @@ they look at files the sweep made, not at code:
 
     snakemake --configfile config/ci.yaml
     snakemake --configfile config/ci.yaml --report results/ci/report.html
-    SCATTERLIB_WORKFLOW_RESULTS=results/ci python -m pytest tests/test_workflow_outputs.py
+    SCATTERLIB_WORKFLOW_RESULTS=results/ci python -m pytest tests/workflow/test_workflow_outputs.py
 
 Every file the config asks for exists; every HDF5 file opens with `scatterlib inspect` and
 xarray and holds only finite numbers; every figure folder holds PNGs; the report embeds them.
@@ -23,7 +23,7 @@ import numpy as np
 import pytest
 import yaml
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 RESULTS = os.environ.get("SCATTERLIB_WORKFLOW_RESULTS")
 # .ci/run runs these after the workflow; before it (scripts/test.sh) they skip, also under CI
 pytestmark = [pytest.mark.skipif(not RESULTS, reason="set SCATTERLIB_WORKFLOW_RESULTS to a workflow outdir"),
@@ -156,9 +156,9 @@ def test_report_embeds_every_figure(outdir, paths, config):
     """Every figure of every category (lobe fits, both validations, summary and the three
     studies) is in the built report, embedded, in its category, with its caption rendered:
     no template syntax left, the figure's own sentence where the caption branches on the figure
-    name (tests/test_report.py renders the branches; here the real names must reach one), and
+    name (tests/workflow/test_report.py renders the branches; here the real names must reach one), and
     the config values the study captions quote."""
-    from tests.test_report import DECLARATIONS, _branches
+    from tests.workflow.test_report import DECLARATIONS, _branches
 
     report = outdir / "report.html"
     assert report.is_file(), "build it with snakemake --report"
