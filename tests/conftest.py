@@ -48,6 +48,16 @@ def skip_or_fail(msg: str) -> None:
     pytest.skip(msg)
 
 
+QUICK_DIR = "unit"  # the quick loop, `pytest -m "not slow"`: tests/unit without its slow marks
+
+
+def pytest_collection_modifyitems(config, items):
+    """Statistical, command and workflow tests are `slow` (outside the quick loop)."""
+    for item in items:
+        if item.path.parent.name != QUICK_DIR and item.path.parent.parent.name == "tests":
+            item.add_marker(pytest.mark.slow)
+
+
 @pytest.hookimpl(hookwrapper=True)
 def pytest_runtest_makereport(item, call):
     """Under CI, a skip (skipif mark or pytest.skip) is reported as a failure."""

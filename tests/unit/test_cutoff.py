@@ -18,6 +18,7 @@ from scatterlib.theory import cutoff_fluence_bias
 from tests.conftest import simulate
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("g", [0.0, 0.9])
 def test_albedo1_cutoff_bias_matches_diffusion_estimate(g):
     kw = dict(scene="point", albedo=1.0, g=g, photons=40_000, grid={"n_r": 10, "r_max": 10.0})

@@ -58,6 +58,7 @@ def test_tracer_phi_bin_matches_file_edges(layout):
     assert tiny_below == (0 if layout == "centred" else nph - 1)
 
 
+@pytest.mark.slow
 def test_file_records_phi_layout_and_order_axis(tmp_path):
     import h5py
     import xarray as xr

@@ -136,6 +136,7 @@ def test_presets_units_and_reduced_coefficients():
         assert p.ior > 1 and p.source in ("Narasimhan et al. 2006", "Jensen et al. 2001")
 
 
+@pytest.mark.slow
 def test_bvh_against_brute_force():
     from scatterlib.render.intersect import intersect
     from scatterlib.render.scene import pack

@@ -159,6 +159,7 @@ def pencil_superposition(r, a, g, panels):
             0.5 * np.sum(wb * np.sin(b) * (er * np.sin(b) + ez * np.cos(b))))
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("g", G_LIST)
 def test_point_source_against_pencil_superposition(g):
     """The isotropic source is a mixture of pencils; the library's point formula is another route."""
@@ -274,6 +275,7 @@ def big_pencil_grid():
     return re, ze
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("g", G_LIST)
 def test_pencil_totals_exact(g):
     a = 0.8
@@ -292,6 +294,7 @@ def test_pencil_totals_exact(g):
     assert 0 < np.sum(fd * vd) < a
 
 
+@pytest.mark.slow
 @pytest.mark.filterwarnings("ignore::scipy.integrate.IntegrationWarning")  # the inner quad hits round-off at 1e-12
 @pytest.mark.parametrize("g", G_LIST)
 def test_point_totals_exact(g):
@@ -313,6 +316,7 @@ def test_point_totals_exact(g):
         assert ex2 - 1 == pytest.approx(disp, rel=1e-9)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("g", [0.9, -0.99])
 def test_theta_bins_and_radiance_sum_to_fluence(g):
     a = 0.5
@@ -373,6 +377,7 @@ def hg_cos(rng, n, g):
     return np.clip((1 + g * g - s * s) / (2 * g), -1, 1)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("a,g", [(0.5, 0.9), (0.999, -0.7), (0.5, 0.99)])
 def test_pencil_bins_against_monte_carlo(a, g):
     rng = np.random.default_rng(20240610)
@@ -405,6 +410,7 @@ def test_pencil_bins_against_monte_carlo(a, g):
     assert chi2 < stats.chi2.ppf(0.9999, int(m.sum())), chi2
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("a,g", [(0.5, 0.9), (0.999, -0.99)])
 def test_point_bins_against_monte_carlo(a, g):
     rng = np.random.default_rng(7)

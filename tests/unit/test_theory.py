@@ -18,6 +18,7 @@ TABLE = [
 R_TABLE = np.array([0.1, 1.0, 4.0])
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("albedo,g,ref,tol", TABLE)
 def test_exact_against_physics_table(albedo, g, ref, tol):
     got = 4 * np.pi * R_TABLE**2 * th.fluence_exact(R_TABLE, albedo, g)
@@ -94,6 +95,7 @@ def _radial_integral(f, weight, head=1.0):
 
 @pytest.mark.parametrize("albedo,g", [(0.1, 0.0), (0.5, 0.0), (0.9, 0.0), (0.99, 0.0),
                                       (0.5, 0.5), (0.9, 0.9), (0.99, 0.9), (0.9, -0.5)])
+@pytest.mark.slow
 def test_energy_balance_of_every_curve(albedo, g):
     sa = 1 - albedo
     curves = {
@@ -110,6 +112,7 @@ def test_energy_balance_of_every_curve(albedo, g):
     assert abs(tot - 1) < 1e-8, tot
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("albedo,g", [(0.5, 0.0), (0.9, 0.9), (0.5, 0.5), (0.99, 0.9)])
 def test_second_moment_of_exact_and_moment_grosjean(albedo, g):
     """int r^2 sigma_a phi dV = <r^2> = 2/((1-a)(1-a g)) (docs/physics.md, Exact moments)."""
