@@ -58,6 +58,11 @@ simulate:
 # `scatterlib fit` of every pencil point (lobe models, fits.h5 and figures).
 fit:
   enabled: true
+  # The light fitted (`scatterlib fit --light`), by the sweep, the lobe-error study and the
+  # extremes: multiple = scattered twice or more (the once-scattered ridge at phi = 0, one phi
+  # bin wide, left out; needs the pencil scene's order tallies, on by default), total = all
+  # scattered light.
+  light: multiple
   # Extra arguments of every `scatterlib fit` call (see `scatterlib fit --help`). emcee on the
   # default bins takes ~8 CPU minutes per point, so the default sweep fits by least squares
   # only (with Jacobian uncertainties) everywhere except at `mcmc_points`.

@@ -275,3 +275,39 @@ def test_real_pencil_de_vs_sg(tmp_path):
     print(f"\nreal pencil 3e5 photons: DE beats SG in {np.sum(b[near] < a[near])}/{near.sum()} bins with r <= 1 mfp "
           f"(median chi2_red SG {np.median(a[near]):.2f}, DE {np.median(b[near]):.2f})")
     assert 0.0 <= frac <= 1.0
+
+
+def test_light_multiple_leaves_out_the_ridge(tmp_path):
+    """``--light multiple`` (the default) fits ``radiance_multiple`` and records the light;
+    ``--light total`` fits ``radiance``: here the same SG lobes plus a noiseless ridge in phi bin
+    0 as high as the lobe's peak in each theta bin. The right model on the lobes alone gives a
+    reduced chi^2 near 1 (dof ~ 160: 1 +- 0.11, so a median below 2 fails only on a real
+    mismatch); the ridge lies tens of sigma off the smooth model (errors ~ peak / sqrt(3e3)), so
+    the total's chi^2 is far larger in every bin."""
+    sim = tmp_path / "sim.h5"
+    S.write_fake_simulation(str(sim), n_rho=2, n_z=3, n_theta=18, n_phi=18, model="sg", empty_bins=[],
+                            ridge=1.0)
+    out = {light: tmp_path / f"{light}.h5" for light in ("multiple", "total")}
+    assert main(["fit", str(sim), "-o", str(out["multiple"]), "--mcmc", "none", "--variants", "fixed",
+                 "--models", "sg", "--jobs", "1", "-q"]) == 0
+    assert main(["fit", str(sim), "-o", str(out["total"]), "--light", "total", "--mcmc", "none",
+                 "--variants", "fixed", "--models", "sg", "--jobs", "1", "-q"]) == 0
+    m, t = FF.FitFile.open(str(out["multiple"])), FF.FitFile.open(str(out["total"]))
+    assert (m.light, m.attrs["light_dataset"]) == ("multiple", "radiance_multiple")
+    assert (t.light, t.attrs["light_dataset"]) == ("total", "radiance")
+    cm, ct = m.quantity("sg", "fixed", "chi2_red"), t.quantity("sg", "fixed", "chi2_red")
+    assert np.all(np.isfinite(cm)) and np.median(cm) < 2.0, cm
+    assert np.all(ct > 10 * cm), (ct, cm)
+
+
+def test_light_multiple_needs_order_tallies(tmp_path, capsys):
+    """A file without order tallies: --light multiple is one line and writes nothing; total fits."""
+    sim = tmp_path / "sim.h5"
+    S.write_fake_simulation(str(sim), n_rho=2, n_z=2, n_theta=12, n_phi=12, empty_bins=[], orders=False)
+    out = tmp_path / "fits.h5"
+    assert main(["fit", str(sim), "-o", str(out), "--mcmc", "none", "-q"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("scatterlib: error: ") and "--light total" in err[0], err
+    assert not out.exists()
+    assert main(["fit", str(sim), "-o", str(out), "--light", "total", "--mcmc", "none", "-q", "--jobs", "1"]) == 0
+    assert FF.FitFile.open(str(out)).light == "total"

@@ -51,6 +51,10 @@ def register(subparsers):
     p.add_argument("input", metavar="IN.h5", help="pencil simulation file (scatterlib simulate)")
     p.add_argument("-o", "--output", required=True, metavar="FITS.h5", help="output HDF5 file (written atomically)")
     p.add_argument("--figures", metavar="DIR", help="also write the figures (PNG and PDF) to DIR")
+    p.add_argument("--light", choices=("multiple", "total"), default="multiple",
+                   help="the light fitted: multiple = radiance_multiple, scattered twice or more, the "
+                        "once-scattered ridge at phi = 0 left out (default; needs the order tallies); "
+                        "total = radiance, all scattered light")
     p.add_argument("--models", default="sg,de", type=_csv("models", "MODELS"), help="models to fit (default sg,de)")
     p.add_argument("--variants", default="fixed,free", type=_csv("variants", "VARIANTS"),
                    help="lobe axis from the starting estimate (fixed) and/or fitted (free); default both")
@@ -113,7 +117,7 @@ def _run(args) -> int:
     )
     settings.validate()
     t0 = time.perf_counter()
-    sim = P.read_simulation(args.input)
+    sim = P.read_simulation(args.input, args.light)
     extra = ()
     if settings.mcmc == "default":
         from scatterlib.lobes.figures import figure_bins

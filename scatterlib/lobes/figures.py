@@ -77,8 +77,8 @@ class _Ctx:
     def __init__(self, sim_path, fit_path):
         from .pipeline import FitSettings, read_simulation
 
-        self.sim = read_simulation(sim_path)
         self.fits = FitFile.open(fit_path)
+        self.sim = read_simulation(sim_path, self.fits.light)
         self.settings = FitSettings.from_attrs(self.fits.settings)
         self.grid = AngularGrid(self.sim.theta_edges, self.sim.phi_edges, self.settings.n_sub)
         self.k0, self.kpi = plane_bins(self.grid)

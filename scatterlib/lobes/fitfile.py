@@ -18,7 +18,8 @@ Where nothing was computed a data set holds :data:`FILL_VALUE`, declared as its
 Extending the layout: a new fitted parameter comes from
 :attr:`scatterlib.lobes.forward.ModelSpec.param_names` and is named and written by the same
 functions; a new per-fit number is one more entry of :data:`QUANTITIES`; the light that was
-fitted (today always the scattered radiance ``radiance``) is :attr:`FitFile.light`.
+fitted (a key of :data:`LIGHTS`: ``total``, all scattered light, or ``multiple``, the light
+scattered twice or more) is :attr:`FitFile.light`.
 """
 
 from __future__ import annotations
@@ -36,7 +37,7 @@ from .forward import MODELS, VARIANTS, ModelSpec
 
 __all__ = [
     "MODELS", "VARIANTS", "STATS", "MCMC_QUANTILES", "QUANTITIES", "BIN_VARIABLES", "FILL_VALUE",
-    "LIGHTS", "STATUS_FLAGS", "fit_key", "fitted_params", "shape_params", "derived_params", "params", "start_names",
+    "LIGHTS", "LIGHT_IRRADIANCE", "STATUS_FLAGS", "fit_key", "fitted_params", "shape_params", "derived_params", "params", "start_names",
     "fit_var", "quantity_var", "cov_var", "start_var", "bin_var", "variables", "write", "FitFile",
 ]
 
@@ -73,9 +74,14 @@ BIN_VARIABLES = {
     "mcmc_selected": ("1", "1 if MCMC was run in this bin"),
 }
 
-#: the light a file's lobes were fitted to; files without the attribute ``light`` hold fits
-#: of ``radiance`` (all scattered light)
-LIGHTS = {"total": "radiance"}
+#: the light a file's lobes were fitted to -> the simulation file's radiance data set and its
+#: vector irradiance (rho, z components); files without the attribute ``light`` hold fits of
+#: ``radiance`` (all scattered light). ``multiple`` leaves out the once-scattered ridge at phi = 0.
+LIGHTS = {"multiple": "radiance_multiple", "total": "radiance"}
+LIGHT_IRRADIANCE = {
+    "multiple": ("irradiance_rho_multiple", "irradiance_z_multiple"),
+    "total": ("irradiance_rho", "irradiance_z"),
+}
 
 #: status bit -> name, as stored in the ``status_flags`` attribute
 STATUS_FLAGS = FL.NAMES
@@ -310,6 +316,8 @@ def _write_root_attrs(a, maps, extra_attrs):
     a["title"] = "scatterlib lobe fits (spherical Gaussian and double exponential)"
     a["software_version"] = __version__
     a["source_file"] = sim.path
+    a["light"] = sim.light
+    a["light_dataset"] = LIGHTS[sim.light]
     for k in SOURCE_ATTRS:
         if k in sim.attrs:
             a[f"source_{k}"] = _attr_value(sim.attrs[k])

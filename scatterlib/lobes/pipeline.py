@@ -49,21 +49,31 @@ class SimData:
     irradiance: np.ndarray | None = None  # (rho, z, 2): scattered (E_rho, E_z), or None
     attrs: dict = field(default_factory=dict)
     path: str = ""
+    light: str = "total"  # a key of fitfile.LIGHTS: the light ``radiance`` holds
 
     def irradiance_at(self, i: int, j: int) -> tuple | None:
         """Scattered (E_rho, E_z) of bin (i, j), or None when the file has no irradiance."""
         return None if self.irradiance is None else tuple(self.irradiance[i, j])
 
 
-def read_simulation(path: str) -> SimData:
+def read_simulation(path: str, light: str = "total") -> SimData:
     """Read a pencil simulation (via :func:`scatterlib.io.read_result`).
 
+    Args:
+        path: the simulation file.
+        light: which light to fit, a key of :data:`scatterlib.lobes.fitfile.LIGHTS`: ``total``
+            (``radiance``, all scattered light) or ``multiple`` (``radiance_multiple``, the
+            once-scattered ridge left out), with the vector irradiance of the same light.
+
     Raises:
-        ScatterlibError: (one line) the file is no pencil simulation with radiance, or its
-            radiance or errors are non-finite, negative or all-zero errors.
+        ScatterlibError: (one line) the file is no pencil simulation with radiance, lacks the
+            order tallies ``light`` needs, or its radiance or errors are non-finite, negative
+            or all-zero errors.
     """
     from scatterlib.io import read_result
 
+    if light not in FF.LIGHTS:
+        raise ScatterlibError(f"unknown light {light!r} (choose from {', '.join(FF.LIGHTS)})")
     res = read_result(path)
     attrs = res.attrs
     if "radiance" not in res.tallies:
@@ -71,28 +81,35 @@ def read_simulation(path: str) -> SimData:
             f"{path} has no radiance (scene {attrs.get('scene', '?')!r}); "
             "fit needs a pencil simulation with radiance"
         )
-    t = res.tallies["radiance"]
+    name = FF.LIGHTS[light]
+    if name not in res.tallies:
+        raise ScatterlibError(
+            f"{path} has no scattering-order tallies ({name}): simulate with orders on "
+            "(the pencil default) or fit all scattered light with --light total"
+        )
+    t = res.tallies[name]
     L, err = np.asarray(t.values, float), np.asarray(t.errors, float)
     ax = res.axes
     irr = None
-    if "irradiance_rho" in res.tallies and "irradiance_z" in res.tallies:
-        er = res.tallies["irradiance_rho"].values
-        ez = res.tallies["irradiance_z"].values
+    e_rho, e_z = FF.LIGHT_IRRADIANCE[light]
+    if e_rho in res.tallies and e_z in res.tallies:
+        er = res.tallies[e_rho].values
+        ez = res.tallies[e_z].values
         include_unc = bool(json.loads(attrs.get("config", "{}")).get("include_uncollided", False))
-        if "fluence_uncollided" in res.tallies and not include_unc:
+        if light == "total" and "fluence_uncollided" in res.tallies and not include_unc:
             ez = ez - res.tallies["fluence_uncollided"].values  # the beam runs along +z
         irr = np.stack([er, ez], axis=-1)
     sim = SimData(
         L, err, ax["rho"].centres, ax["z"].centres, ax["rho"].edges, ax["z"].edges,
-        ax["theta"].edges, ax["phi"].edges, irr, attrs, os.path.abspath(path)
+        ax["theta"].edges, ax["phi"].edges, irr, attrs, os.path.abspath(path), light
     )
     bad = ~np.isfinite(L) | ~np.isfinite(err)
     if np.any(bad):
-        raise ScatterlibError(f"radiance or radiance_err has {int(bad.sum())} non-finite values")
+        raise ScatterlibError(f"{name} or {name}_err has {int(bad.sum())} non-finite values")
     if np.any(L < 0) or np.any(err < 0):
-        raise ScatterlibError("radiance and radiance_err must be non-negative")
+        raise ScatterlibError(f"{name} and {name}_err must be non-negative")
     if np.any(L > 0) and not np.any(err > 0):
-        raise ScatterlibError("radiance_err is zero everywhere: the file has no uncertainties (batches >= 2 needed)")
+        raise ScatterlibError(f"{name}_err is zero everywhere: the file has no uncertainties (batches >= 2 needed)")
     return sim
 
 

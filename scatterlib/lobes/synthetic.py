@@ -52,12 +52,16 @@ def gaussian_noise(L_true, grid: AngularGrid, rng, peak_counts=1e4, floor_counts
 
 
 def write_fake_simulation(path, n_rho=4, n_z=5, n_theta=18, n_phi=18, seed=0, peak_counts=3e3,
-                          batches=20, model="de", empty_bins=((0, 0),)):
+                          batches=20, model="de", empty_bins=((0, 0),), orders=True, ridge=0.0):
     """A small pencil-like file in the tracer's format, with known DE or SG lobes.
 
     The lobe in bin (i, j) points at theta_p = 0.3 + 0.6 i - 0.3 j with
     sharpness falling with distance from the source; bins in ``empty_bins``
-    have no counts at all. Returns the dict of true parameters per bin.
+    have no counts at all. The lobes are the multiply scattered light: with ``orders`` the
+    file also holds ``radiance_multiple`` and ``irradiance_{rho,z}_multiple`` (the same
+    values), and ``radiance`` adds a once-scattered ridge in phi bin 0 (the first bin, at
+    phi = 0), in each theta bin ``ridge`` times the lobe's largest value there, without noise.
+    Returns the dict of true parameters per bin.
     """
     rng = np.random.default_rng(seed)
     rho_e = np.linspace(0, 1.5, n_rho + 1)
@@ -91,9 +95,15 @@ def write_fake_simulation(path, n_rho=4, n_z=5, n_theta=18, n_phi=18, seed=0, pe
         ("rho", rho_e, "mfp"), ("z", z_e, "mfp"),
         ("theta", grid.theta_edges, "rad"), ("phi", grid.phi_edges, "rad"))}
     zero = np.zeros_like(er)
-    tallies = {"radiance": Tally(L, E, ("rho", "z", "theta", "phi"), "mfp^-2 sr^-1",
-                                 "synthetic lobes with batch-like noise")}
-    for name, arr in (("irradiance_rho", er), ("irradiance_z", ez), ("fluence_uncollided", zero)):
+    dims4 = ("rho", "z", "theta", "phi")
+    total = L.copy()
+    total[..., 0] += ridge * L.max(axis=-1)
+    tallies = {"radiance": Tally(total, E, dims4, "mfp^-2 sr^-1", "synthetic lobes with batch-like noise")}
+    spatial = [("irradiance_rho", er), ("irradiance_z", ez), ("fluence_uncollided", zero)]
+    if orders:
+        tallies["radiance_multiple"] = Tally(L, E, dims4, "mfp^-2 sr^-1", "synthetic lobes (multiple)")
+        spatial += [("irradiance_rho_multiple", er), ("irradiance_z_multiple", ez)]
+    for name, arr in spatial:
         tallies[name] = Tally(arr, zero, ("rho", "z"), "mfp^-2", f"synthetic {name}")
     attrs = {"scene": "pencil", "g": 0.9, "albedo": 0.5, "batches": batches,
              "config": '{"include_uncollided": false}'}

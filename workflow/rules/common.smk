@@ -70,6 +70,8 @@ SWEEP = {scene: config[scene] for scene in ("pencil", "point")}
 SCENES = [scene for scene in ("pencil", "point") if SWEEP[scene]["enabled"]]
 SIMULATE = config["simulate"]
 FIT = config["fit"]
+# the light every `scatterlib fit` of the workflow fits (sweep, lobe-error study, extremes)
+FIT_LIGHT = shlex.join(["--light", FIT.get("light", "multiple")])
 VALIDATE = config["validate"]
 SUMMARIZE = config["summarize"]
 CONVERGENCE = config["convergence"]

@@ -29,4 +29,4 @@ rule fit:
         "../envs/scatterlib.yaml"
     shell:
         "scatterlib fit {input:q} -o {output.fits:q} --figures {output.figures:q}"
-        " --jobs {threads} {params.args} > {log:q} 2>&1"
+        " --jobs {threads} " + FIT_LIGHT + " {params.args} > {log:q} 2>&1"

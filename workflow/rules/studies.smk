@@ -98,7 +98,7 @@ rule lobe_error_fit:
         "../envs/scatterlib.yaml"
     shell:
         "scatterlib fit {input:q} -o {output:q} --variants fixed --mcmc list {params.bins}"
-        " --mcmc-variants fixed --jobs {threads} > {log:q} 2>&1"
+        " --mcmc-variants fixed --jobs {threads} " + FIT_LIGHT + " > {log:q} 2>&1"
 
 
 rule lobe_error_study:
@@ -171,7 +171,7 @@ rule extremes_fit:
         "../envs/scatterlib.yaml"
     shell:
         "timeout {params.timeout} scatterlib fit {input:q} -o {output:q} --mcmc none"
-        " --jobs {threads} > {log:q} 2>&1"
+        " --jobs {threads} " + FIT_LIGHT + " > {log:q} 2>&1"
 
 
 rule extremes_study:

@@ -139,6 +139,13 @@ properties:
       enabled:
         description: fit the lobe models to every pencil point.
         type: boolean
+      light:
+        description: >-
+          the light the lobes are fitted to (`scatterlib fit --light`): multiple (scattered
+          twice or more, the once-scattered ridge left out; needs the pencil order tallies) or
+          total (all scattered light).
+        enum: [multiple, total]
+        default: multiple
       args:
         $ref: "#/$defs/extra_args"
       mcmc_points:
