@@ -30,7 +30,9 @@ pencil:
   # Optional scene/config YAML for `scatterlib simulate --config` (grid, bins, ...); null = defaults.
   scene_config: null
   # Extra `scatterlib simulate --set key=value` overrides, e.g. {grid.n_rho: 30}; {} = none.
-  set: {}
+  # order_split 4: the fluence of the light scattered 1, 2, 3 and >= 4 times (fluence_order),
+  # for the validation's order-share figures (4 spatial rows, a few KB).
+  set: {order_split: 4}
 
 # Isotropic point source: fluence phi(r) and radial irradiance, for the validation figures.
 point:
@@ -63,6 +65,10 @@ fit:
   # bin wide, left out; needs the pencil scene's order tallies, on by default), total = all
   # scattered light.
   light: multiple
+  # With light multiple: also fit every point to all scattered light (fits_total.h5, no
+  # figures), so that the summary's "where each model wins" maps show both lights side by side.
+  # Doubles the fitting time.
+  compare_total: true
   # Extra arguments of every `scatterlib fit` call (see `scatterlib fit --help`). emcee on the
   # default bins takes ~8 CPU minutes per point, so the default sweep fits by least squares
   # only (with Jacobian uncertainties) everywhere except at `mcmc_points`.

@@ -43,6 +43,10 @@ def inputs(tmp_path_factory):
         fit = d / f"fits_g{g}_a{a}.h5"
         assert main(["fit", str(sim), "-o", str(fit), "--mcmc", "none", "-q"]) == 0
         fits.append(str(fit))
+        if (g, a) == PENCIL[0]:  # the same point fitted to all scattered light as well
+            fit = d / f"fits_g{g}_a{a}_total.h5"
+            assert main(["fit", str(sim), "-o", str(fit), "--light", "total", "--mcmc", "none", "-q"]) == 0
+            fits.append(str(fit))
     points = [str(write_result(d / f"pt_a{a}.h5", simulate(scene="point", g=0.0, albedo=a,
                                                            photons=5000, seed=6,
                                                            grid={"n_r": 10, "r_max": 5.0})))
@@ -62,6 +66,7 @@ def expected_lobe_rows(path):
     rows = []
     with xr.open_dataset(path, engine="h5netcdf") as ds:
         g, albedo = float(ds.attrs["source_g"]), float(ds.attrs["source_albedo"])
+        light = str(ds.attrs.get("light", "total"))
         rho, z = np.meshgrid(ds["rho"].values, ds["z"].values, indexing="ij")
         near = np.sqrt(rho ** 2 + z ** 2) < NEAR
         for variant in ("fixed", "free"):
@@ -69,7 +74,7 @@ def expected_lobe_rows(path):
             de = ds[quantity_var("de", variant, "chi2_red")].values
             both = ~np.isnan(sg) & ~np.isnan(de)
             for region, mask in (("all", both), ("near", both & near)):
-                rows.append({"g": g, "albedo": albedo, "variant": variant, "region": region,
+                rows.append({"light": light, "g": g, "albedo": albedo, "variant": variant, "region": region,
                              "n_bins": int(mask.sum()),
                              "frac_de_better": float(np.mean(de[mask] < sg[mask])),
                              "median_chi2_red_sg": float(np.median(sg[mask])),
@@ -84,12 +89,13 @@ def test_summarize_tables_match_the_inputs(inputs, capsys):
     assert main(["summarize", "--fits", *fits, "--validation", *val, "--out-dir", str(out)]) == 0
     assert "summarize: wrote" in capsys.readouterr().err
     expected = sorted((r for f in fits for r in expected_lobe_rows(f)),
-                      key=lambda r: (r["g"], r["albedo"], r["variant"], r["region"]))
+                      key=lambda r: (r["light"], r["g"], r["albedo"], r["variant"], r["region"]))
     assert all(r["n_bins"] > 0 for r in expected)  # every region holds fitted bins
     got = read_csv(out / "lobe_models.csv")
-    assert len(got) == len(expected) == 2 * 2 * len(PENCIL)
+    assert len(got) == len(expected) == 2 * 2 * (len(PENCIL) + 1)
+    assert {r["light"] for r in got} == {"multiple", "total"}
     for row, exp in zip(got, expected):
-        for key in ("variant", "region", "file"):
+        for key in ("light", "variant", "region", "file"):
             assert row[key] == exp[key], (key, row, exp)
         assert int(row["n_bins"]) == exp["n_bins"]
         for key in ("g", "albedo", "frac_de_better", "median_chi2_red_sg", "median_chi2_red_de"):
@@ -98,7 +104,7 @@ def test_summarize_tables_match_the_inputs(inputs, capsys):
 
     with xr.open_dataset(out / "lobe_models.h5", engine="h5netcdf") as ds:
         for exp in expected:
-            sel = ds.sel(variant=exp["variant"], region=exp["region"], g=exp["g"],
+            sel = ds.sel(light=exp["light"], variant=exp["variant"], region=exp["region"], g=exp["g"],
                          albedo=exp["albedo"])
             assert int(sel["n_bins"]) == exp["n_bins"]
             for key in ("frac_de_better", "median_chi2_red_sg", "median_chi2_red_de"):
@@ -106,6 +112,8 @@ def test_summarize_tables_match_the_inputs(inputs, capsys):
         assert ds.sizes["g"] == 2 and ds.sizes["albedo"] == 2
         # the (g, albedo) pairs that were not simulated stay empty
         assert np.isnan(ds["frac_de_better"].sel(g=0.0, albedo=0.9)).all()
+        # the point fitted to one light only is empty under the other
+        assert np.isnan(ds["frac_de_better"].sel(light="total", g=PENCIL[1][0], albedo=PENCIL[1][1])).all()
     tables = read_csv(os.path.join(val[0], "validation_table.csv"))
     assert read_csv(out / "validation.csv") == tables
     for name in ("lobe_model_wins", "lobe_model_chi2", "validation_errors"):
@@ -116,7 +124,7 @@ def test_summarize_tables_match_the_inputs(inputs, capsys):
 
 @pytest.mark.slow
 @pytest.mark.parametrize("case", ["nothing", "missing table", "not a fit file", "missing fit",
-                                  "columns differ"])
+                                  "columns differ", "same light twice"])
 def test_summarize_errors(inputs, capsys, case, tmp_path):
     d, fits, val = inputs
     other = tmp_path / "other.csv"
@@ -127,6 +135,7 @@ def test_summarize_errors(inputs, capsys, case, tmp_path):
         "not a fit file": ["--fits", str(d / "pt_a0.5.h5")],
         "missing fit": ["--fits", str(tmp_path / "none.h5")],
         "columns differ": ["--validation", val[0], str(other)],
+        "same light twice": ["--fits", fits[0], fits[0]],
     }[case]
     out = tmp_path / "summary"
     assert main(["summarize", *argv, "--out-dir", str(out)]) == 2

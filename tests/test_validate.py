@@ -127,3 +127,34 @@ def test_simulation_matches_exact(albedo, g, photons):
     # power: the same data reject classical diffusion
     wrong = th.shell_average(lambda r: th.fluence_diffusion(r, albedo, g), edges)
     assert hotelling_test(aggregate_shells(x, edges, 5), aggregate_shells(wrong, edges, 5))[2] < 1e-6
+
+
+def test_pencil_order_shares(tmp_path):
+    """The order shares of the fluence: the uncollided, once, twice, ..., >= K times scattered
+    parts divided by the total sum to 1 in every bin with light (the tallies' order sums, to
+    float64 rounding), the rows are the files' data sets divided by the fluence, and validate
+    draws their figure for a pencil file with order tallies. Deterministic (fixed seed)."""
+    from scatterlib.errors import ScatterlibError
+    from scatterlib.validate import order_shares
+    from tests.conftest import simulate
+
+    grid = {"n_rho": 4, "n_z": 6, "n_theta": 6, "n_phi": 4}
+    res = simulate(scene="pencil", g=0.9, albedo=0.5, photons=20_000, seed=3, order_split=3, grid=grid)
+    labels, sh = order_shares(res)
+    assert labels == ["uncollided", "once scattered", "2 times", "3 or more times"]
+    t = res.tallies
+    lit = t["fluence"].values > 0
+    assert np.abs(np.sum(sh, axis=0)[lit] - 1).max() < 1e-12
+    np.testing.assert_allclose(sh[1][lit], (t["fluence_single"].values / t["fluence"].values)[lit], rtol=1e-14)
+    np.testing.assert_allclose(np.sum(sh[2:], axis=0)[lit],
+                               (t["fluence_multiple"].values / t["fluence"].values)[lit], rtol=1e-9, atol=1e-14)
+    coarse = simulate(scene="pencil", g=0.9, albedo=0.5, photons=20_000, seed=3, grid=grid)
+    assert order_shares(coarse)[0] == ["uncollided", "once scattered", "twice or more"]
+    with pytest.raises(ScatterlibError):
+        order_shares(simulate(scene="pencil", g=0.9, albedo=0.5, photons=2_000, seed=3, orders=False, grid=grid))
+    path = tmp_path / "pen.h5"
+    write_result(path, res)
+    out = tmp_path / "out"
+    assert main(["validate", str(path), "--out-dir", str(out), "--quiet"]) == 0
+    for ext in ("png", "pdf"):
+        assert (out / f"pencil_order_shares_g0.9_a0.5.{ext}").stat().st_size > 1000

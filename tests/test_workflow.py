@@ -89,6 +89,9 @@ def expected_counts(config) -> dict[str, int]:
         "merge": n_pen + n_pt,
         "inspect": n_pen + n_pt,
         "fit": n_pen,
+        # the same fits of all scattered light, for the summary's side-by-side comparison
+        **({"fit_total": n_pen} if config["fit"].get("light", "multiple") == "multiple"
+           and config["fit"].get("compare_total", True) else {}),
         "validate_pencil": n_pen,
         "validate_point": len(pt["g"]),
         "summarize": 1,
@@ -347,10 +350,11 @@ def test_rerun_only_what_changed(tmp_path, fake_cli):
         "merge": 2,
         "inspect": 2,
         "fit": 2,
+        "fit_total": 2,
         "validate_pencil": 2,
         "summarize": 1,
         "all": 1,
-        "total": 14,
+        "total": 16,
     }, out
     assert "g0_a" not in "".join(line for line in out.splitlines() if line.startswith("    output:")), out
 

@@ -3,12 +3,17 @@
 Reads the fit files of every pencil point (``scatterlib fit``) and the validation tables of
 every point-scene group (``scatterlib validate``) and writes, into one directory:
 
-- ``lobe_models.csv`` / ``.h5``: per (g, albedo), lobe-axis variant and region (all fitted bins,
+- ``lobe_models.csv`` / ``.h5``: per fitted light (``multiple``: scattered twice or more;
+  ``total``: all scattered light; the fit file's ``light``), (g, albedo), lobe-axis variant and
+  region (all fitted bins,
   and bins near the source, r = sqrt(rho^2 + z^2) < 1 mfp): the number of bins where both models
   were fitted, the fraction where the double exponential (DE) has the lower reduced chi^2 than
   the spherical Gaussian (SG), and each model's median reduced chi^2;
-- ``lobe_model_wins.png/pdf``: that fraction as maps over (g, albedo): where each model wins;
-- ``lobe_model_chi2.png/pdf``: the median reduced chi^2 of both models against albedo, per g;
+- ``lobe_model_wins.png/pdf``: that fraction as maps over (g, albedo): where each model wins,
+  the lights side by side (fit each point with ``--light total`` and ``--light multiple`` and
+  give both files to compare them);
+- ``lobe_model_chi2.png/pdf``: the median reduced chi^2 of both models against albedo, per g,
+  one row per light;
 - ``validation.csv``: all validation tables in one, and ``validation_errors.png/pdf``: each
   approximation's RMS relative error against the exact solution, near and far, against albedo.
 
@@ -29,8 +34,9 @@ from scatterlib.errors import ScatterlibError
 from scatterlib.plotting import pyplot, save_figure
 
 NEAR_RADIUS = 1.0  # mfp: "near the source" as in the lobe-model study
-LOBE_COLUMNS = ("g", "albedo", "variant", "region", "n_bins", "frac_de_better",
+LOBE_COLUMNS = ("light", "g", "albedo", "variant", "region", "n_bins", "frac_de_better",
                 "median_chi2_red_sg", "median_chi2_red_de", "file")
+STATS_COLUMNS = ("n_bins", "frac_de_better", "median_chi2_red_sg", "median_chi2_red_de")
 
 
 def register(sub) -> None:
@@ -59,7 +65,7 @@ def lobe_rows(path: str) -> list[dict]:
     from scatterlib.lobes.fitfile import VARIANTS, FitFile
 
     ff = FitFile.open(path)
-    g, albedo = float(ff.source("g")), float(ff.source("albedo"))
+    g, albedo, light = float(ff.source("g")), float(ff.source("albedo")), ff.light
     rho, z = np.meshgrid(ff.rho, ff.z, indexing="ij")
     near = np.hypot(rho, z) < NEAR_RADIUS
     rows = []
@@ -71,7 +77,7 @@ def lobe_rows(path: str) -> list[dict]:
         for region, mask in (("all", both), ("near", both & near)):
             n = int(mask.sum())
             rows.append({
-                "g": g, "albedo": albedo, "variant": variant, "region": region, "n_bins": n,
+                "light": light, "g": g, "albedo": albedo, "variant": variant, "region": region, "n_bins": n,
                 "frac_de_better": float(np.mean(de[mask] < sg[mask])) if n else np.nan,
                 "median_chi2_red_sg": float(np.median(sg[mask])) if n else np.nan,
                 "median_chi2_red_de": float(np.median(de[mask])) if n else np.nan,
@@ -112,30 +118,43 @@ def _write_csv(path, columns, rows, comment=None):
 
 
 def _lobe_dataset(rows):
-    """The lobe table as an xarray Dataset over (variant, region, g, albedo)."""
+    """The lobe table as an xarray Dataset over (light, variant, region, g, albedo).
+
+    Raises:
+        ScatterlibError: two fit files of the same light and point.
+    """
     import xarray as xr
 
-    from scatterlib.lobes.fitfile import VARIANTS
+    from scatterlib.lobes.fitfile import LIGHTS, VARIANTS
+
+    seen = {}
+    for r in rows:
+        key = (r["light"], r["g"], r["albedo"], r["variant"], r["region"])
+        if key in seen:
+            raise ScatterlibError(f"two fits of light {r['light']} at g = {r['g']:g}, albedo = "
+                                  f"{r['albedo']:g}: {seen[key]} and {r['file']}")
+        seen[key] = r["file"]
+    lights = [x for x in LIGHTS if any(r["light"] == x for r in rows)]
 
     gs = sorted({r["g"] for r in rows})
     als = sorted({r["albedo"] for r in rows})
     variants = [v for v in VARIANTS if any(r["variant"] == v for r in rows)]
     regions = ["all", "near"]
-    shape = (len(variants), len(regions), len(gs), len(als))
-    data = {k: np.full(shape, np.nan) for k in LOBE_COLUMNS[4:8]}
+    shape = (len(lights), len(variants), len(regions), len(gs), len(als))
+    data = {k: np.full(shape, np.nan) for k in STATS_COLUMNS}
     for r in rows:
-        idx = (variants.index(r["variant"]), regions.index(r["region"]), gs.index(r["g"]),
-               als.index(r["albedo"]))
+        idx = (lights.index(r["light"]), variants.index(r["variant"]), regions.index(r["region"]),
+               gs.index(r["g"]), als.index(r["albedo"]))
         for k in data:
             data[k][idx] = r[k]
-    dims = ("variant", "region", "g", "albedo")
+    dims = ("light", "variant", "region", "g", "albedo")
     long = {"n_bins": "bins where both models were fitted",
             "frac_de_better": "fraction of bins where DE has the lower reduced chi^2",
             "median_chi2_red_sg": "median reduced chi^2 of the spherical Gaussian",
             "median_chi2_red_de": "median reduced chi^2 of the double exponential"}
     ds = xr.Dataset(
         {k: (dims, v, {"long_name": long[k], "units": "1"}) for k, v in data.items()},
-        coords={"variant": variants, "region": regions, "g": gs, "albedo": als},
+        coords={"light": lights, "variant": variants, "region": regions, "g": gs, "albedo": als},
         attrs={"title": "scatterlib sweep summary: lobe models",
                "near_radius_mfp": NEAR_RADIUS,
                "region_near": f"bins with sqrt(rho^2 + z^2) < {NEAR_RADIUS} mfp"},
@@ -143,17 +162,21 @@ def _lobe_dataset(rows):
     return ds
 
 
+LIGHT_TITLES = {"multiple": "multiply scattered light", "total": "all scattered light"}
+
+
 def fig_wins(ds, out):
     plt = pyplot()
 
-    nv, nr = ds.sizes["variant"], ds.sizes["region"]
-    fig, axes = plt.subplots(nv, nr, figsize=(4.2 * nr, 3.4 * nv), squeeze=False,
+    lights, regions = list(ds["light"].values), list(ds["region"].values)
+    nv, nc = ds.sizes["variant"], len(lights) * len(regions)
+    fig, axes = plt.subplots(nv, nc, figsize=(4.2 * nc, 3.4 * nv), squeeze=False,
                              constrained_layout=True)
     for i, v in enumerate(ds["variant"].values):
-        for j, reg in enumerate(ds["region"].values):
+        for j, (light, reg) in enumerate((a, b) for b in regions for a in lights):
             ax = axes[i, j]
-            f = ds["frac_de_better"].sel(variant=v, region=reg).values
-            n = ds["n_bins"].sel(variant=v, region=reg).values
+            sel = ds.sel(light=light, variant=v, region=reg)
+            f, n = sel["frac_de_better"].values, sel["n_bins"].values
             im = ax.imshow(f, origin="lower", cmap="RdBu_r", vmin=0, vmax=1, aspect="auto")
             for a in range(f.shape[0]):
                 for b in range(f.shape[1]):
@@ -163,8 +186,8 @@ def fig_wins(ds, out):
             ax.set_yticks(range(ds.sizes["g"]), [f"{x:g}" for x in ds["g"].values])
             ax.set_xlabel("albedo")
             ax.set_ylabel("g")
-            where = "all fitted bins" if reg == "all" else rf"near the source ($r$ < {NEAR_RADIUS:g} mfp)"
-            ax.set_title(f"lobe axis {v}; {where}", fontsize=9)
+            where = "all fitted bins" if reg == "all" else rf"$r$ < {NEAR_RADIUS:g} mfp"
+            ax.set_title(f"{LIGHT_TITLES.get(light, light)}\nlobe axis {v}; {where}", fontsize=9)
     fig.colorbar(im, ax=axes, shrink=0.8,
                  label=r"fraction of bins where DE has lower $\chi^2_\nu$ than SG")
     fig.suptitle("Where each lobe model wins (red: double exponential, blue: spherical Gaussian);"
@@ -175,22 +198,23 @@ def fig_wins(ds, out):
 def fig_chi2(ds, out):
     plt = pyplot()
 
-    variants = list(ds["variant"].values)
-    fig, axes = plt.subplots(1, len(variants), figsize=(5 * len(variants), 3.8), squeeze=False,
-                             constrained_layout=True)
+    variants, lights = list(ds["variant"].values), list(ds["light"].values)
+    fig, axes = plt.subplots(len(lights), len(variants), figsize=(5 * len(variants), 3.8 * len(lights)),
+                             squeeze=False, constrained_layout=True)
     colors = plt.cm.viridis(np.linspace(0, 0.85, ds.sizes["g"]))
-    for ax, v in zip(axes[0], variants):
-        for c, g in zip(colors, ds["g"].values):
-            sel = ds.sel(variant=v, region="all", g=g)
-            ax.plot(ds["albedo"], sel["median_chi2_red_sg"], "o--", color=c, label=f"SG, g = {g:g}")
-            ax.plot(ds["albedo"], sel["median_chi2_red_de"], "s-", color=c, label=f"DE, g = {g:g}")
-        ax.set_yscale("log")
-        ax.axhline(1, color="grey", lw=0.8)
-        ax.set_xlabel("albedo")
-        ax.set_ylabel(r"median reduced $\chi^2$ over fitted bins")
-        ax.set_title(f"lobe axis {v}")
-        ax.grid(alpha=0.3, which="both")
-        ax.legend(fontsize=7, ncol=2)
+    for row, light in zip(axes, lights):
+        for ax, v in zip(row, variants):
+            for c, g in zip(colors, ds["g"].values):
+                sel = ds.sel(light=light, variant=v, region="all", g=g)
+                ax.plot(ds["albedo"], sel["median_chi2_red_sg"], "o--", color=c, label=f"SG, g = {g:g}")
+                ax.plot(ds["albedo"], sel["median_chi2_red_de"], "s-", color=c, label=f"DE, g = {g:g}")
+            ax.set_yscale("log")
+            ax.axhline(1, color="grey", lw=0.8)
+            ax.set_xlabel("albedo")
+            ax.set_ylabel(r"median reduced $\chi^2$ over fitted bins")
+            ax.set_title(f"{LIGHT_TITLES.get(light, light)}, lobe axis {v}")
+            ax.grid(alpha=0.3, which="both")
+            ax.legend(fontsize=7, ncol=2)
     fig.suptitle("Goodness of fit of both lobe models across the sweep (1 = as good as the noise)")
     save_figure(fig, os.path.join(out, "lobe_model_chi2"))
 
@@ -244,9 +268,9 @@ def run(args) -> int:
         raise ScatterlibError(f"cannot write {args.out_dir}: {exc.strerror}") from None
     try:
         if lobe:
-            lobe.sort(key=lambda r: (r["g"], r["albedo"], r["variant"], r["region"]))
+            lobe.sort(key=lambda r: (r["light"], r["g"], r["albedo"], r["variant"], r["region"]))
             _write_csv(os.path.join(tmp, "lobe_models.csv"), LOBE_COLUMNS, lobe,
-                       comment="Per pencil point: bins where both lobe models were fitted, "
+                       comment="Per fitted light and pencil point: bins where both lobe models were fitted, "
                                "fraction where DE has the lower reduced chi^2 than SG, median "
                                f"reduced chi^2 of each; region near: sqrt(rho^2+z^2) < {NEAR_RADIUS:g} mfp.")
             ds = _lobe_dataset(lobe)

@@ -39,6 +39,7 @@ def run(args) -> int:
         compare_point,
         plot_pencil_fluence_ratio,
         plot_pencil_irradiance,
+        plot_pencil_order_shares,
         plot_point_group,
         write_table,
     )
@@ -87,6 +88,8 @@ def run(args) -> int:
             _say(args, f"figure: pencil irradiance and fluence ratio, g = {g:g}, albedo = {a:g}")
             written += plot_pencil_irradiance(res, out / f"pencil_irradiance_g{_fmt(g)}_a{_fmt(a)}")
             written += plot_pencil_fluence_ratio(res, out / f"pencil_fluence_ratio_g{_fmt(g)}_a{_fmt(a)}")
+            if "fluence_single" in res.tallies:  # the order tallies (setting orders)
+                written += plot_pencil_order_shares(res, out / f"pencil_order_shares_g{_fmt(g)}_a{_fmt(a)}")
     if rows:
         csv_path, h5_path = out / "validation_table.csv", out / "validation_table.h5"
         write_table(rows, csv_path, h5_path)

@@ -12,10 +12,15 @@ from scatterlib.validate.point import (
     compare_point,
     plot_point_group,
 )
-from scatterlib.validate.pencil import plot_pencil_fluence_ratio, plot_pencil_irradiance
+from scatterlib.validate.pencil import (
+    order_shares,
+    plot_pencil_fluence_ratio,
+    plot_pencil_irradiance,
+    plot_pencil_order_shares,
+)
 from scatterlib.validate.table import write_table
 
 __all__ = [
     "MODELS", "PointComparison", "chi2_against_exact", "compare_point", "plot_point_group",
-    "plot_pencil_irradiance", "plot_pencil_fluence_ratio", "write_table",
+    "plot_pencil_irradiance", "plot_pencil_fluence_ratio", "plot_pencil_order_shares", "order_shares", "write_table",
 ]

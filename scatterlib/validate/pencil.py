@@ -113,3 +113,70 @@ def plot_pencil_fluence_ratio(result, out_base) -> list[str]:
     paths = _save(fig, out_base)
     plt.close(fig)
     return paths
+
+
+def order_shares(result) -> tuple[list[str], np.ndarray]:
+    """(labels, shares[k, rho, z]): each scattering order's share of the fluence (the uncollided
+    beam, once, twice, ..., K or more times scattered with ``fluence_order``; otherwise the
+    uncollided, once and multiply scattered light). The shares sum to 1 in every bin with light.
+
+    Raises:
+        ScatterlibError: the file has no order tallies (``fluence_single``).
+    """
+    from scatterlib.errors import ScatterlibError
+
+    t = result.tallies
+    if "fluence_single" not in t:
+        raise ScatterlibError("the file has no scattering-order tallies (setting orders)")
+    total = np.asarray(t["fluence"].values, float)
+    parts = [np.asarray(t["fluence_uncollided"].values, float)]
+    labels = ["uncollided"]
+    if "fluence_order" in t:
+        fo = np.asarray(t["fluence_order"].values, float)
+        k = fo.shape[0]
+        parts += list(fo)
+        labels += ["once scattered"] + [f"{n} times" for n in range(2, k)] + [f"{k} or more times"]
+    else:
+        parts += [np.asarray(t["fluence_single"].values, float), np.asarray(t["fluence_multiple"].values, float)]
+        labels += ["once scattered", "twice or more"]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        shares = np.where(total > 0, np.stack(parts) / np.where(total > 0, total, 1.0), np.nan)
+    return labels, shares
+
+
+def plot_pencil_order_shares(result, out_base) -> list[str]:
+    """Maps over (rho, z) of each scattering order's share of the fluence; the cyan line is
+    where the once-scattered light carries as much as all higher orders together (drawn where
+    that ratio is known to 30 %)."""
+    plt = pyplot()
+
+    a, g = float(result.attrs["albedo"]), float(result.attrs["g"])
+    re, ze, rc, zc = _grid(result)
+    labels, shares = order_shares(result)
+    t = result.tallies
+    single = np.asarray(t["fluence_single"].values, float)
+    multiple = np.asarray(t["fluence_multiple"].values, float)
+    n = len(labels)
+    fig, axes = plt.subplots(1, n, figsize=(2.9 * n + 1.0, 6.2), sharey=True, constrained_layout=True,
+                             squeeze=False)
+    for ax, lab, sh in zip(axes[0], labels, shares):
+        m = ax.pcolormesh(re, ze, sh.T, vmin=0, vmax=1, cmap="magma", shading="flat")
+        with np.errstate(divide="ignore", invalid="ignore"):
+            lr = np.log(single / multiple)
+            rel = np.hypot(t["fluence_single"].errors / single, t["fluence_multiple"].errors / multiple)
+        lr = np.where(rel < 0.3, lr, np.nan)  # the line only where the ratio is known to 30 %
+        if np.any(np.isfinite(lr) & (lr > 0)) and np.any(np.isfinite(lr) & (lr < 0)):
+            ax.contour(rc, zc, np.where(np.isfinite(lr), lr, np.nan).T, levels=[0.0], colors="c",
+                       linewidths=1.2)
+        ax.set_ylim(ze[-1], ze[0])
+        ax.set_xlabel("ρ [mfp]")
+        ax.set_title(lab, fontsize=10)
+    axes[0, 0].set_ylabel("z, depth along the beam [mfp]")
+    cb = fig.colorbar(m, ax=axes, shrink=0.8)
+    cb.set_label("share of the fluence (bin averages)")
+    fig.suptitle(f"Fluence by scattering order, pencil beam, g = {g:g}, albedo = {a:g}; cyan line: "
+                 "once-scattered = all higher orders (once scattered dominates on the axis side)",
+                 fontsize=10)
+    paths = _save(fig, out_base)
+    plt.close(fig)
+    return paths

@@ -286,9 +286,17 @@ def validation_dirs():
     return dirs
 
 
+def compare_total():
+    """Fit all scattered light too (rule fit_total) for the summary's side-by-side maps."""
+    return fits_enabled() and FIT.get("light", "multiple") == "multiple" and FIT.get("compare_total", True)
+
+
 def summary_inputs(wildcards):
+    fits = each_point(rules.fit.output.fits, "pencil") if fits_enabled() else []
+    if compare_total():
+        fits += each_point(rules.fit_total.output.fits, "pencil")
     return {
-        "fits": each_point(rules.fit.output.fits, "pencil") if fits_enabled() else [],
+        "fits": fits,
         "validation": validation_dirs(),
     }
 

@@ -21,6 +21,7 @@ rule fit:
         PATHS.benchmark("fit")
     params:
         args=fit_args,
+        light=FIT_LIGHT,
     threads: res("fit", "threads")
     resources:
         mem_mb=res("fit", "mem_mb"),
@@ -29,4 +30,28 @@ rule fit:
         "../envs/scatterlib.yaml"
     shell:
         "scatterlib fit {input:q} -o {output.fits:q} --figures {output.figures:q}"
-        " --jobs {threads} " + FIT_LIGHT + " {params.args} > {log:q} 2>&1"
+        " --jobs {threads} {params.light} {params.args} > {log:q} 2>&1"
+
+
+# The same fit of all scattered light (`--light total`, the once-scattered ridge included), for
+# the summary's side-by-side comparison; only with fit.light = multiple and fit.compare_total.
+rule fit_total:
+    output:
+        fits=PATHS.result("fits_total"),
+    input:
+        expand(rules.merge.output[0], scene="pencil", allow_missing=True),
+    log:
+        PATHS.log("fit_total"),
+    benchmark:
+        PATHS.benchmark("fit_total")
+    params:
+        args=fit_args,
+    threads: res("fit", "threads")
+    resources:
+        mem_mb=res("fit", "mem_mb"),
+        runtime=res("fit", "runtime"),
+    conda:
+        "../envs/scatterlib.yaml"
+    shell:
+        "scatterlib fit {input:q} -o {output.fits:q} --jobs {threads} --light total"
+        " {params.args} > {log:q} 2>&1"

@@ -90,6 +90,7 @@ rule lobe_error_fit:
         PATHS.benchmark("lobe_error_fit")
     params:
         bins=shlex.join(a for b in LOBE_ERRORS["bins"] for a in ("--mcmc-bin", b)),
+        light=FIT_LIGHT,
     threads: res("lobe_error_fit", "threads")
     resources:
         mem_mb=res("lobe_error_fit", "mem_mb"),
@@ -98,7 +99,7 @@ rule lobe_error_fit:
         "../envs/scatterlib.yaml"
     shell:
         "scatterlib fit {input:q} -o {output:q} --variants fixed --mcmc list {params.bins}"
-        " --mcmc-variants fixed --jobs {threads} " + FIT_LIGHT + " > {log:q} 2>&1"
+        " --mcmc-variants fixed --jobs {threads} {params.light} > {log:q} 2>&1"
 
 
 rule lobe_error_study:
@@ -163,6 +164,7 @@ rule extremes_fit:
         PATHS.benchmark("extremes_fit")
     params:
         timeout=EXTREMES["timeout_s"],
+        light=FIT_LIGHT,
     threads: res("extremes_fit", "threads")
     resources:
         mem_mb=res("extremes_fit", "mem_mb"),
@@ -171,7 +173,7 @@ rule extremes_fit:
         "../envs/scatterlib.yaml"
     shell:
         "timeout {params.timeout} scatterlib fit {input:q} -o {output:q} --mcmc none"
-        " --jobs {threads} " + FIT_LIGHT + " > {log:q} 2>&1"
+        " --jobs {threads} {params.light} > {log:q} 2>&1"
 
 
 rule extremes_study:

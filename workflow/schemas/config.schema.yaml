@@ -146,6 +146,12 @@ properties:
           total (all scattered light).
         enum: [multiple, total]
         default: multiple
+      compare_total:
+        description: >-
+          with light multiple, also fit every point to all scattered light (fits_total.h5), so
+          that the summary shows both model comparisons side by side.
+        type: boolean
+        default: true
       args:
         $ref: "#/$defs/extra_args"
       mcmc_points:
