@@ -106,7 +106,8 @@ def test_reader_matches_xarray(fitted):
         np.testing.assert_array_equal(ff.cov(model, variant), ds[FF.cov_var(model, variant)].values)
     assert compared > 100
     assert np.isnan(ff.param("sg", "fixed", "log_mu")[0, 0]) and ff.nonfinite_values() == 0
-    assert ff.source("scene") == ds.attrs["source_scene"] == "pencil" and ff.light == "total"
+    assert ff.source("scene") == ds.attrs["source_scene"] == "pencil"
+    assert ff.light == ds.attrs["light"] == "multiple" and ds.attrs["light_dataset"] == "radiance_multiple"
 
 
 def test_layout_rejects_unknown_names():

@@ -117,7 +117,10 @@ def _run(args) -> int:
     )
     settings.validate()
     t0 = time.perf_counter()
-    sim = P.read_simulation(args.input, args.light)
+    try:
+        sim = P.read_simulation(args.input, args.light)
+    except P.NoOrderTallies as exc:
+        raise ScatterlibError(str(exc).replace("(light 'total')", "with --light total")) from None
     extra = ()
     if settings.mcmc == "default":
         from scatterlib.lobes.figures import figure_bins

@@ -79,6 +79,12 @@ class _Ctx:
 
         self.fits = FitFile.open(fit_path)
         self.sim = read_simulation(sim_path, self.fits.light)
+        self.single = None  # the once-scattered radiance, drawn apart when it was not fitted
+        if self.fits.light == "multiple":
+            from scatterlib.io import read_result
+
+            t = read_result(sim_path).tallies.get("radiance_single")
+            self.single = None if t is None else np.asarray(t.values, float)
         self.settings = FitSettings.from_attrs(self.fits.settings)
         self.grid = AngularGrid(self.sim.theta_edges, self.sim.phi_edges, self.settings.n_sub)
         self.k0, self.kpi = plane_bins(self.grid)
@@ -107,6 +113,7 @@ class _Ctx:
 
 
 LABEL = {"sg": ("SG", ORANGE), "de": ("DE", GREEN)}
+SIM_LABEL = {"multiple": "simulation (scattered twice or more)", "total": "simulation (all scattered)"}
 
 
 def _models(ctx, variant="fixed"):
@@ -152,7 +159,8 @@ def fig_lobes(ctx, bins, outdir, paths, variant="fixed"):
         ax.grid(alpha=0.3)
     axes[0].set_ylabel("z (mfp)")
     axes[0].legend(loc="lower right", fontsize=8, title=f"axis: {variant}")
-    fig.suptitle(r"Radiance lobes in the $\phi=0$ plane (beam: orange arrow, along +z from the origin)")
+    fig.suptitle(r"Radiance lobes in the $\phi=0$ plane (beam: orange arrow, along +z from the origin); "
+                 + {"multiple": "light scattered twice or more"}.get(ctx.fits.light, "all scattered light"))
     _save(fig, outdir, f"lobes_{variant}", paths)
 
 
@@ -172,7 +180,13 @@ def fig_profiles(ctx, bins, outdir, paths):
             ax = axes[row, col]
             xd = th if col == 0 else 1 - np.cos(th - theta0)
             ax.errorbar(xd[pos], v[pos], yerr=np.minimum(e[pos], 0.999 * v[pos]), fmt=".", ms=3,
-                        color=BLUE, label="simulation", elinewidth=0.6)
+                        color=BLUE, label=SIM_LABEL.get(ctx.fits.light, "simulation"), elinewidth=0.6)
+            if ctx.single is not None:  # the ridge at phi = 0 (bin k0 only), not fitted
+                s1 = np.zeros_like(v)
+                s1[len(v) // 2:] = np.mean(ctx.single[i, j][:, ctx.k0], axis=1)
+                on = s1 > 0
+                ax.plot(xd[on], s1[on], ls="none", marker="d", ms=3, color="grey",
+                        label=r"once scattered ($\phi=0$ ridge, not fitted)")
             for variant, ls in (("fixed", "-"), ("free", ":")):
                 for model, lab, c in _models(ctx, variant):
                     m = ctx.model_grid(model, variant, i, j)
@@ -186,8 +200,9 @@ def fig_profiles(ctx, bins, outdir, paths):
                     else:
                         ax.plot(xd[order], mv[order], ls=ls, color=c, label=f"{lab} ({variant} axis)")
             ax.set_yscale("log")
-            if np.any(pos):  # the SG tails fall by 1e100: show the data's range
-                ax.set_ylim(np.min(v[pos]) / 30, np.max(v[pos]) * 3)
+            if np.any(pos):  # the SG tails fall by 1e100: show the data's range (and the ridge's)
+                top = np.max(v[pos]) if ctx.single is None else max(np.max(v[pos]), np.max(ctx.single[i, j]))
+                ax.set_ylim(np.min(v[pos]) / 30, top * 3)
             ax.set_ylabel(r"L (mfp$^{-2}$ sr$^{-1}$)")
             ax.set_xlabel(r"$\theta_s$ (rad; $\phi=\pi$ side negative)" if col == 0 else r"$1-\cos(\theta_s-\theta_0)$")
             ax.grid(alpha=0.3)

@@ -56,6 +56,10 @@ class SimData:
         return None if self.irradiance is None else tuple(self.irradiance[i, j])
 
 
+class NoOrderTallies(ScatterlibError):
+    """The simulation file lacks the order tallies the requested light needs."""
+
+
 def read_simulation(path: str, light: str = "total") -> SimData:
     """Read a pencil simulation (via :func:`scatterlib.io.read_result`).
 
@@ -83,9 +87,9 @@ def read_simulation(path: str, light: str = "total") -> SimData:
         )
     name = FF.LIGHTS[light]
     if name not in res.tallies:
-        raise ScatterlibError(
+        raise NoOrderTallies(
             f"{path} has no scattering-order tallies ({name}): simulate with orders on "
-            "(the pencil default) or fit all scattered light with --light total"
+            "(the pencil default) or fit all scattered light (light 'total')"
         )
     t = res.tallies[name]
     L, err = np.asarray(t.values, float), np.asarray(t.errors, float)
