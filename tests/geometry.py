@@ -35,7 +35,7 @@ def score_unit(res, name: str) -> np.ndarray:
     if "r" in ax:
         return 1.0 / (n * shell_volumes_from_edges(ax["r"].edges))
     vol = ring_slab_volumes(ax["rho"].edges, ax["z"].edges)
-    if name == "radiance":
+    if "theta" in res.tallies[name].dims:  # radiance, radiance_single, radiance_multiple
         dom = solid_angles_from_edges(ax["theta"].edges, ax["phi"].edges)
         return 1.0 / (n * vol[:, :, None, None] * dom[None, None, :, :])
     return 1.0 / (n * vol)
