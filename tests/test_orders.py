@@ -421,8 +421,8 @@ def test_same_seed_order_tallies_as_numba(kw, opencl_backend):
 @pytest.mark.opencl
 @pytest.mark.parametrize("g,albedo", [(0.9, 0.5), (-0.7, 0.99)])
 def test_point_order_tallies_agree_with_other_seeds(g, albedo, opencl_backend):
-    """tests/test_opencl_chi2.py's chi-square (both tails, dof x F(dof, 31), 1e-4 per tail)
-    on the point scene's order tallies (its own cases run the pencil ones: on by default)."""
+    """tests/test_opencl_chi2.py's chi-square (both tails, dof x F(dof, 31), 1e-4 per tail; bins
+    with signal in one run only checked as in tests/compare.py) on the point scene's order tallies (its own cases run the pencil ones: on by default)."""
     from tests.test_opencl_chi2 import PHOTONS, chi2_both_tails
 
     kw = dict(scene="point", g=g, albedo=albedo, photons=PHOTONS[albedo], batches=NBATCH,
@@ -431,10 +431,10 @@ def test_point_order_tallies_agree_with_other_seeds(g, albedo, opencl_backend):
     cl = simulate(backend="opencl", seed=42, **kw)
     names = [n for n in nb.tallies if n.endswith(("_single", "_multiple", "_uncollided"))]
     assert len(names) == 5
-    rows = [(n, *chi2_both_tails(nb.tallies[n], cl.tallies[n])) for n in names]
-    report = "; ".join(f"{n}: chi2/dof {c / d:.3f} dof {d}" for n, c, d, _, _ in rows)
+    rows = [(n, *chi2_both_tails(nb, cl, n)) for n in names]
+    report = "; ".join(f"{n}: {c.describe()}, chi2 in [{lo:.1f}, {hi:.1f}]" for n, c, lo, hi in rows)
     print(report)
-    assert all(d > 0 and lo < c < hi for _, c, d, lo, hi in rows), report
+    assert all(c.dof > 0 and lo < c.chi2 < hi and c.one_sided_ok() for _, c, lo, hi in rows), report
 
 
 def test_inspect_prints_mean_scatterings_against_exact(tmp_path, capsys):
