@@ -94,7 +94,7 @@ def _snakemake(config, figure, args):
     return SimpleNamespace(
         config=config,
         wildcards=SimpleNamespace(g="0.9", albedo="0.5", figure=figure),
-        params=SimpleNamespace(args=args),
+        params=SimpleNamespace(args=args, light="--light multiple"),  # rule fit's params
         input=_Items(sim="results/pencil/g0.9_a0.5/sim.h5"),
         output=_Items(fits="results/pencil/g0.9_a0.5/fits.h5", figures="figures"))
 
