@@ -11,7 +11,7 @@ plausibly have missed:
     |v| - 4 e  <=  LAMBDA u_empty,
 
 v, e the value and error of the run with signal, u_empty what one collision of weight 1 adds to
-that bin in the empty run (tests/geometry.score_unit: every score is at most u). Rationale: if
+that bin in the empty run (tests/helpers/geometry.score_unit: every score is at most u). Rationale: if
 the true mean exceeded LAMBDA u, the empty run expected more than LAMBDA = 10 scoring
 collisions there, and none happened with probability about e^-10 = 4.5e-5 (Poisson; exact
 where a photon scores a bin at most once, which is the case in the sparse bins this concerns);
@@ -54,7 +54,7 @@ class Comparison:
 
 def compare(t1, t2, unit1, unit2) -> Comparison:
     """Compare tallies (``values``, ``errors``) of two independent runs; ``unit1``, ``unit2``:
-    per bin, what one score of weight 1 adds in each run (tests/geometry.score_unit)."""
+    per bin, what one score of weight 1 adds in each run (tests/helpers/geometry.score_unit)."""
     v1, e1, v2, e2 = t1.values, t1.errors, t2.values, t2.errors
     u1, u2 = np.broadcast_to(unit1, v1.shape), np.broadcast_to(unit2, v2.shape)
     s1, s2 = v1 != 0, v2 != 0

@@ -70,6 +70,8 @@ SWEEP = {scene: config[scene] for scene in ("pencil", "point")}
 SCENES = [scene for scene in ("pencil", "point") if SWEEP[scene]["enabled"]]
 SIMULATE = config["simulate"]
 FIT = config["fit"]
+# the light every `scatterlib fit` of the workflow fits (sweep, lobe-error study, extremes)
+FIT_LIGHT = shlex.join(["--light", FIT.get("light", "multiple")])
 VALIDATE = config["validate"]
 SUMMARIZE = config["summarize"]
 CONVERGENCE = config["convergence"]
@@ -284,9 +286,17 @@ def validation_dirs():
     return dirs
 
 
+def compare_total():
+    """Fit all scattered light too (rule fit_total) for the summary's side-by-side maps."""
+    return fits_enabled() and FIT.get("light", "multiple") == "multiple" and FIT.get("compare_total", True)
+
+
 def summary_inputs(wildcards):
+    fits = each_point(rules.fit.output.fits, "pencil") if fits_enabled() else []
+    if compare_total():
+        fits += each_point(rules.fit_total.output.fits, "pencil")
     return {
-        "fits": each_point(rules.fit.output.fits, "pencil") if fits_enabled() else [],
+        "fits": fits,
         "validation": validation_dirs(),
     }
 

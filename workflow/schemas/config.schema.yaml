@@ -139,6 +139,19 @@ properties:
       enabled:
         description: fit the lobe models to every pencil point.
         type: boolean
+      light:
+        description: >-
+          the light the lobes are fitted to (`scatterlib fit --light`): multiple (scattered
+          twice or more, the once-scattered ridge left out; needs the pencil order tallies) or
+          total (all scattered light).
+        enum: [multiple, total]
+        default: multiple
+      compare_total:
+        description: >-
+          with light multiple, also fit every point to all scattered light (fits_total.h5), so
+          that the summary shows both model comparisons side by side.
+        type: boolean
+        default: true
       args:
         $ref: "#/$defs/extra_args"
       mcmc_points:
