@@ -33,10 +33,13 @@ include: "workflow/rules/validate.smk"
 include: "workflow/rules/summarize.smk"
 # Studies: error against run time, lobe-parameter uncertainty, extreme-case suite.
 include: "workflow/rules/studies.smk"
+# The renderer: the master's report's scenes, error against render time.
+include: "workflow/rules/render.smk"
 
 
 rule all:
     input:
         final_targets(),
         study_targets(),
+        render_targets(),
     default_target: True

@@ -48,3 +48,17 @@ extremes:
 
 resources:
   convergence: {threads: 1, mem_mb: 2000, runtime: 10}
+
+# The renderer's scenes and error-against-time study, tiny: a second or two each.
+render:
+  scenes:
+    beam_milk: {enabled: true, time: 1, spp: null, exposure: 0}
+    beam_orange: {enabled: true, time: 1, spp: null, exposure: 8}
+    sphere_milk: {enabled: true, time: 1, spp: null, exposure: 0}
+    sphere_orange: {enabled: true, time: 1, spp: null, exposure: 0}
+    cube_apple: {enabled: true, time: 1, spp: null, exposure: 0}
+    cube_orange: {enabled: true, time: 1, spp: null, exposure: 0}
+    rich: {enabled: true, time: 1, spp: null, exposure: 0}
+  convergence:
+    reference_time: 6
+    times: [0.5, 1, 2]

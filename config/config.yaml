@@ -147,3 +147,33 @@ resources:
   extremes_fit: {threads: 2, mem_mb: 4000, runtime: 60}
   # The three `scatterlib study` summaries (convergence, lobe errors, extremes).
   study: {threads: 1, mem_mb: 2000, runtime: 10}
+
+# The renderer (`scatterlib render`, docs/render.md): the master's report's scenes, each a file
+# examples/scenes/NAME.yaml (or `file`), rendered into results/render/NAME/image.h5 and a PNG
+# for the report; and its RMS pixel error against render time (results/render/convergence/).
+# Render times exclude the one-time compilation of the kernels (about a minute of CPU on a
+# fresh clone). The default budget keeps the renderer's share of the sweep to a few minutes.
+render:
+  enabled: true
+  # Threads, memory (MB) and wall-time limit (minutes) of every render job. One thread: a
+  # render job costs its `time` in CPU seconds and runs beside the sweep's other jobs.
+  threads: 1
+  mem_mb: 2000
+  runtime: 20
+  # Per scene: `enabled`; `time` (seconds of rendering, `scatterlib render --time`) or `spp`
+  # (samples per pixel; used when `time` is null); `exposure` of the PNG in stops.
+  scenes:
+    beam_milk: {enabled: true, time: 10, spp: null, exposure: 0}
+    beam_orange: {enabled: true, time: 6, spp: null, exposure: 8}
+    sphere_milk: {enabled: true, time: 10, spp: null, exposure: 0}
+    sphere_orange: {enabled: true, time: 6, spp: null, exposure: 0}
+    cube_apple: {enabled: true, time: 6, spp: null, exposure: 0}
+    cube_orange: {enabled: true, time: 6, spp: null, exposure: 0}
+    rich: {enabled: true, time: 10, spp: null, exposure: 0}
+  # Error against render time: time-limited renders of `scene` (seeds 1, 2, ...) against one
+  # reference render of `reference_time` seconds (seed 0).
+  convergence:
+    enabled: true
+    scene: examples/scenes/mitsuba/sphere_dielectric.yaml
+    reference_time: 30
+    times: [1, 2, 4, 8]

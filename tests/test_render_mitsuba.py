@@ -11,11 +11,13 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from _render_util import Z_MAX, halfspace_scene
 
 from scatterlib.errors import ScatterlibError
 from scatterlib.render import load_scene, parse_scene, render
 from scatterlib.render.compare import compare_regions
 from scatterlib.render.mitsuba import check_convertible, render_mitsuba, scene_dict
+from scatterlib.theory.hfunction import halfspace_albedo
 
 SCENES = Path(__file__).resolve().parents[1] / "examples" / "scenes"
 COMPARE = SCENES / "mitsuba"
@@ -101,3 +103,19 @@ def test_comparison_detects_a_small_change(mitsuba):
     other.media["m"].sigma_a = np.full(3, 0.06)
     cmp = compare_regions(render(scene), render_mitsuba(other, runs=8, seed=100), blocks=(4, 4))
     assert not np.any(cmp.chi2 <= cmp.threshold), (cmp.chi2, cmp.threshold)
+
+
+def test_mitsuba_as_converted_matches_the_exact_chromatic_halfspace(mitsuba):
+    """Chromatic index-matched half-space under a constant environment (volpathmis): every
+    channel's image mean equals R(albedo_c, 1) (Chandrasekhar's H-function) within 4
+    standard errors (false-alarm rate 6e-5 per channel). This guards the converter's
+    Russian-roulette setting: Mitsuba's volpathmis with rr_depth 5 is 8 standard errors low
+    here (scatterlib/render/mitsuba.py)."""
+    albedo = [0.959, 0.838, 0.678]
+    scene = halfspace_scene(albedo, spp=4096, sigma_t=[0.772, 1.05, 1.49])
+    img = render_mitsuba(scene, runs=16, seed=7)
+    assert scene_dict(scene)["integrator"]["type"] == "volpathmis"
+    for c, a in enumerate(albedo):
+        mean = img.image[..., c].mean()
+        err = np.sqrt((img.image_err[..., c] ** 2).sum()) / img.image[..., c].size
+        assert abs(mean - halfspace_albedo(a, 1.0)) < Z_MAX * err, (c, mean, err)

@@ -50,6 +50,13 @@ RESULTS = {
     "extreme_fits": "extremes/pencil/g{g}_a{albedo}_{backend}.fits.h5",
     "extremes_table": "extremes/study/extremes.csv",
     "extremes_figure": "extremes/study/extremes.png",
+    # The renderer: the master's report's scenes, error against render time.
+    "render_image": "render/{render_scene}/image.h5",
+    "render_png": "render/{render_scene}/image.png",
+    "render_convergence_reference": "render/convergence/reference.h5",
+    "render_convergence_run": "render/convergence/run_t{seconds}.h5",
+    "render_convergence_table": "render/convergence/study/render_convergence.csv",
+    "render_convergence_figure": "render/convergence/study/render_convergence.png",
 }
 
 # What each field may hold (the rules' wildcard constraints, regular expressions).
@@ -62,6 +69,8 @@ FIELDS = {
     "estimator": "collision|track-length",
     "weighting": "implicit|analog",
     "photons": r"[0-9]+",
+    "render_scene": r"[A-Za-z0-9_]+",
+    "seconds": r"[0-9]+(\.[0-9]+)?",
 }
 
 # Log (logs/KEY.log) and benchmark (benchmarks/KEY.tsv) of each rule's job, by rule name.
@@ -81,6 +90,10 @@ LOGS = {
     "extremes_simulate": "extremes/{scene}/g{g}_a{albedo}_{backend}",
     "extremes_fit": "extremes/pencil/g{g}_a{albedo}_{backend}.fit",
     "extremes_study": "extremes/study",
+    "render": "render/{render_scene}",
+    "render_convergence_reference": "render/convergence/reference",
+    "render_convergence_run": "render/convergence/run_t{seconds}",
+    "render_convergence_study": "render/convergence/study",
 }
 
 

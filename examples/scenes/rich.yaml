@@ -16,7 +16,7 @@ shapes:
   - {type: box, center: [34, 0, 9.001], size: [22, 22, 18], rotation: [0, 0, -20], interior: marble,
      boundary: {ior: medium}}
   - {type: sphere, center: [10, -28, 6.001], radius: 6, interior: ketchup, boundary: {ior: medium}}
-  - {type: sphere, center: [-8, -35, 5.001], radius: 5, interior: skin, boundary: {ior: 1.0}}
+  - {type: sphere, center: [-8, -35, 5.001], radius: 5, interior: skin, boundary: {ior: medium}}
   - {type: rectangle, center: [0, 0, 0], normal: [0, 0, 1], size: [400, 400], bsdf: {diffuse: [0.7, 0.7, 0.65]}}
   - {type: rectangle, center: [0, 60, 100], normal: [0, -1, 0], size: [400, 200], up: [0, 0, 1],
      bsdf: {diffuse: [0.5, 0.55, 0.7]}}

@@ -66,8 +66,11 @@ def unwind_on_sigterm() -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
+    from scatterlib.cli.interrupt import exit_on_interrupt
+
     try:
-        args = build_parser().parse_args(argv)
+        with exit_on_interrupt():          # nothing is written while the command is parsed
+            args = build_parser().parse_args(argv)
         status = args.func(args)
     except ScatterlibError as exc:
         print(f"scatterlib: error: {exc}", file=sys.stderr)

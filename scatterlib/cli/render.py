@@ -31,10 +31,31 @@ def register(sub) -> None:
 
 def run(args) -> int:
     from scatterlib.cli import unwind_on_sigterm
+    from scatterlib.cli.interrupt import exit_on_interrupt
 
     unwind_on_sigterm()
+    # Until the image is written nothing is on disk: an interrupt while the scene loads, the
+    # kernels compile (minutes on first use) or the render runs ends the process at once.
+    with exit_on_interrupt():
+        img = _render(args)
+    from scatterlib.render import write_exr, write_h5, write_png
+
+    write_h5(args.output, img)
+    if args.png:
+        write_png(args.png, img, args.exposure)
+    if args.exr:
+        write_exr(args.exr, img)
+    if not args.quiet:
+        a = img.attrs
+        print(f"render: wrote {args.output} ({a['spp']} spp in {a['seconds']:.1f} s, "
+              f"{a['paths_per_second']:.3g} paths/s)", file=sys.stderr)
+    return 0
+
+
+def _render(args):
+    """Check the options and outputs, load the scene, compile the kernels, render."""
     from scatterlib.io import check_writable
-    from scatterlib.render import load_scene, render, write_exr, write_h5, write_png
+    from scatterlib.render import load_scene, render
 
     if args.spp is not None and args.spp < 2:
         raise ScatterlibError(f"--spp must be >= 2 (errors come from independent batches), "
@@ -56,22 +77,12 @@ def run(args) -> int:
     scene = load_scene(args.scene)
     from scatterlib.render.driver import warm_kernels
 
-    warm_kernels(scene)        # numba compiles on first use; interrupts wait for it
+    warm_kernels(scene)        # numba compiles on first use
     if not args.quiet:
         W, H = scene.camera.resolution
         what = f"{args.time:g} s" if args.time else f"{args.spp or scene.camera.spp} spp"
         meth = sorted(set(scene.assignment.values()))
         print(f"render: {args.scene}: {W}x{H} pixels, {what}, integrator "
               f"{scene.integrator.type} ({' + '.join(meth)} tracer)", file=sys.stderr)
-    img = render(scene, spp=args.spp, time=args.time, threads=args.threads, seed=args.seed,
-                 progress=not args.quiet)
-    write_h5(args.output, img)
-    if args.png:
-        write_png(args.png, img, args.exposure)
-    if args.exr:
-        write_exr(args.exr, img)
-    if not args.quiet:
-        a = img.attrs
-        print(f"render: wrote {args.output} ({a['spp']} spp in {a['seconds']:.1f} s, "
-              f"{a['paths_per_second']:.3g} paths/s)", file=sys.stderr)
-    return 0
+    return render(scene, spp=args.spp, time=args.time, threads=args.threads, seed=args.seed,
+                  progress=not args.quiet)

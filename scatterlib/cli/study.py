@@ -37,6 +37,15 @@ def register(sub) -> None:
     lo.add_argument("--variant", default="fixed", choices=["fixed", "free"])
     lo.add_argument("--out-dir", required=True, help="folder for figure and table")
     lo.set_defaults(func=run_lobe_errors)
+    rc = s.add_parser("render-convergence", help="renderer: RMS pixel error against time",
+                      description="RMS pixel error of time-limited renders (scatterlib render "
+                                  "--time) against a long reference render of the same scene "
+                                  "with another seed, against render time, with the t^-1/2 "
+                                  "line: table and figure.")
+    rc.add_argument("reference", help="the long reference render (HDF5)")
+    rc.add_argument("runs", nargs="+", help="time-limited renders of the same scene (HDF5)")
+    rc.add_argument("--out-dir", required=True, help="folder for figure and table")
+    rc.set_defaults(func=run_render_convergence)
 
 
 def _out_dir(path: str) -> Path:
@@ -123,4 +132,23 @@ def run_lobe_errors(args) -> int:
     cv.write_csv(out / "lobe_errors.csv", rows)
     le.plot(rows, str(out / "lobe_errors"))
     print(f"study lobe-errors: {len(args.inputs)} files, bins {bins} -> {out}", file=sys.stderr)
+    return 0
+
+
+def run_render_convergence(args) -> int:
+    from scatterlib.studies import render_convergence as rc
+
+    out = _out_dir(args.out_dir)
+    rows = rc.study_rows(args.reference, args.runs)
+    rc.write_csv(out / "render_convergence.csv", rows)
+    from scatterlib.render import read_h5
+
+    scene_file = read_h5(args.reference).attrs.get("scene_file", "scene")
+    rc.plot(rows, f"{Path(str(scene_file)).name}: RMS pixel error against render time",
+            str(out / "render_convergence"))
+    for r in rows:
+        print(f"study render-convergence: {r['seconds']:7.2f} s  {r['spp']:6d} spp  "
+              f"RMS error {r['rms_error']:.4g} (predicted {r['rms_predicted']:.4g})")
+    print(f"study render-convergence: slope {rc.slope(rows):.3f} (expected -0.5) -> {out}",
+          file=sys.stderr)
     return 0

@@ -23,8 +23,14 @@
   ``spot`` a ``spot`` of intensity power / (2 pi (1 - cos angle)) with ``beam_width`` =
   ``cutoff_angle`` (uniform inside the cone);
 * integrator: ``volpath`` for grey media, ``volpathmis`` (spectral MIS) where a medium's
-  sigma_t differs between channels, ``max_depth`` -1 (no cap), Russian roulette from the
-  scene's ``rr_depth``.
+  sigma_t differs between channels, ``max_depth`` -1 (no cap); Russian roulette from the
+  scene's ``rr_depth`` with volpath, but effectively off with volpathmis
+  (:data:`VOLPATHMIS_RR_DEPTH`): Mitsuba 3.9.1's volpathmis with its Russian roulette
+  (``rr_depth`` 5) is biased in chromatic media. On a chromatic index-matched half-space under
+  a constant environment (sigma_t 0.772, 1.05, 1.49; albedo 0.959, 0.838, 0.678; exact
+  R = 0.56745, 0.32515, 0.19546 from Chandrasekhar's H-function) it gave 0.5594 +- 0.0010,
+  0.3218 +- 0.0004, 0.1947 +- 0.0003 (-8, -8, -2 standard errors); with ``rr_depth`` 100000
+  0.5678 +- 0.0007, 0.3253 +- 0.0004, 0.1955 +- 0.0003 (within 0.5 standard errors).
 
 Refused (:class:`~scatterlib.errors.ScatterlibError`, one line): a medium whose g differs
 between channels (Mitsuba's ``hg`` takes one g), a ``beam`` light (Mitsuba has no
@@ -49,6 +55,9 @@ from scatterlib.errors import ScatterlibError
 from scatterlib.render.scene import Scene
 
 DEFAULT_VARIANT = "scalar_rgb"
+# Russian roulette depth given to volpathmis (see the module docstring: its roulette is biased
+# in chromatic media); paths still end by escaping or at black surfaces.
+VOLPATHMIS_RR_DEPTH = 1 << 20
 INSTALL_HINT = "pip install 'mitsuba>=3.5' (or scatterlib[mitsuba])"
 
 
@@ -158,7 +167,8 @@ def scene_dict(scene: Scene, spp: int | None = None, seed: int | None = None,
         spp, seed: the sampler's sample count and seed (default: the camera's).
         integrator: ``volpath`` or ``volpathmis`` (default: volpathmis where a medium is
             chromatic, volpath otherwise).
-        rr_depth: Russian roulette depth (default: the scene's ``rr_depth``).
+        rr_depth: Russian roulette depth (default: the scene's ``rr_depth`` for volpath,
+            :data:`VOLPATHMIS_RR_DEPTH` for volpathmis).
         extent: size of the boxes standing in for half-spaces and slabs (default: 1000 x
             the scene's size).
         mesh_dir: folder for the PLY files of meshes (default: a new temporary folder).
@@ -200,7 +210,10 @@ def scene_dict(scene: Scene, spp: int | None = None, seed: int | None = None,
     if integrator not in ("volpath", "volpathmis"):
         raise ScatterlibError(f"Mitsuba integrator must be volpath or volpathmis, got "
                               f"{integrator!r}")
-    rr = scene.integrator.rr_depth if rr_depth is None else int(rr_depth)
+    if rr_depth is not None:
+        rr = int(rr_depth)
+    else:
+        rr = VOLPATHMIS_RR_DEPTH if integrator == "volpathmis" else scene.integrator.rr_depth
     out: dict = {"type": "scene",
                  "integrator": {"type": integrator, "max_depth": -1, "rr_depth": rr},
                  "sensor": sensor}

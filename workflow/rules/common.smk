@@ -76,6 +76,7 @@ CONVERGENCE = config["convergence"]
 LOBE_ERRORS = config["lobe_errors"]
 EXTREMES = config["extremes"]
 RESOURCES = config["resources"]
+RENDER = config["render"]
 
 
 def res(step, key):
@@ -324,3 +325,23 @@ def study_targets():
     if EXTREMES["enabled"]:
         targets.append(rules.extremes_study.output.table)
     return [str(t) for t in targets]
+
+
+# ---- the renderer (workflow/rules/render.smk) ----
+
+
+def render_convergence_times():
+    """The convergence runs' render times as path texts, in config order."""
+    return [fmt(t) for t in RENDER["convergence"]["times"]]
+
+
+def render_targets():
+    """The PNG (and so the HDF5) of every enabled report scene, and the renderer's
+    error-against-time table and figure."""
+    if not RENDER["enabled"]:
+        return []
+    targets = [expand(rules.render.output.png, render_scene=name)[0]
+               for name, settings in RENDER["scenes"].items() if settings["enabled"]]
+    if RENDER["convergence"]["enabled"]:
+        targets += [str(p) for p in rules.render_convergence_study.output]
+    return targets

@@ -247,6 +247,64 @@ properties:
         properties:
           pencil: {type: object, additionalProperties: {type: number}}
           point: {type: object, additionalProperties: {type: number}}
+  render:
+    description: >
+      the renderer: the master's report's scenes (examples/scenes/NAME.yaml) and the
+      renderer's error against render time.
+    type: object
+    additionalProperties: false
+    required: [enabled, threads, mem_mb, runtime, scenes, convergence]
+    properties:
+      enabled: {type: boolean}
+      threads: {type: integer, minimum: 1}
+      mem_mb: {type: integer, minimum: 1}
+      runtime:
+        description: wall-time limit of each render job in minutes.
+        type: number
+        exclusiveMinimum: 0
+      scenes:
+        description: report scenes by name (a file examples/scenes/NAME.yaml unless `file`).
+        type: object
+        propertyNames: {pattern: "^[A-Za-z0-9_]+$"}
+        additionalProperties:
+          type: object
+          additionalProperties: false
+          required: [enabled]
+          properties:
+            enabled: {type: boolean}
+            file:
+              description: the scene file (default examples/scenes/NAME.yaml).
+              type: string
+            time:
+              description: seconds of rendering (scatterlib render --time); wins over spp.
+              type: [number, "null"]
+              exclusiveMinimum: 0
+            spp:
+              description: samples per pixel when `time` is null (null = the scene's own).
+              type: [integer, "null"]
+              minimum: 2
+            exposure:
+              description: exposure of the PNG in stops.
+              type: number
+      convergence:
+        type: object
+        additionalProperties: false
+        required: [enabled, scene, reference_time, times]
+        properties:
+          enabled: {type: boolean}
+          scene:
+            description: the scene file rendered for the study.
+            type: string
+          reference_time:
+            description: seconds of the reference render.
+            type: number
+            exclusiveMinimum: 0
+          times:
+            description: seconds of each time-limited run.
+            type: array
+            minItems: 2
+            uniqueItems: true
+            items: {type: number, exclusiveMinimum: 0}
   resources:
     description: threads, memory and wall time per rule (used locally and by SLURM).
     type: object

@@ -364,7 +364,7 @@ def trace_photon(st, gm, img, cnt, cam, shp_i, shp_f, med, lgt_i, lgt_f, tri, bv
     return st
 
 
-@njit(parallel=True, **JIT)
+@njit(parallel=True, nogil=True, **JIT)
 def render_photons(key, start, count, img, cnt, cam, shp_i, shp_f, med, lgt_i, lgt_f, tri,
                    bvh_f, bvh_i, par, ipar):
     """Photons start .. start+count-1, split into img.shape[0] contiguous chunks, chunk c

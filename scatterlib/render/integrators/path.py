@@ -246,7 +246,7 @@ def trace_path(st, gm, fx, fy, L, cnt, cam, shp_i, shp_f, med, lgt_i, lgt_f, tri
     return st
 
 
-@njit(parallel=True, **JIT)
+@njit(parallel=True, nogil=True, **JIT)
 def render_pixels(key, s0, m, p0, p1, out, cnt, cam, shp_i, shp_f, med, lgt_i, lgt_f, tri,
                   bvh_f, bvh_i, par, ipar):
     """Samples s0 .. s0+m-1 of pixels p0 .. p1-1: out[p] += sum of their estimates."""
