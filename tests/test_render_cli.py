@@ -96,20 +96,66 @@ def test_time_limited_render(tmp_path):
     assert np.all(np.isfinite(img.image_err)) and np.all(img.image_err > 0)
 
 
+@pytest.fixture
+def busy_machine():
+    """Two CPU-bound processes beside the test (the machine under load), stopped after it."""
+    procs = [subprocess.Popen([sys.executable, "-c", "import time\nt = time.time()\n"
+                               "while time.time() - t < 120: pass"]) for _ in range(2)]
+    yield
+    for p in procs:
+        p.kill()
+        p.wait()
+
+
+def _wait_for_library(proc, name, timeout=300.0):
+    """Wait until the child has loaded a shared library whose path contains ``name``
+    (/proc/PID/maps): numpy is loaded while the command line is parsed, llvmlite when the
+    renderer's modules (numba) are imported, i.e. once scatterlib's own code runs."""
+    maps = Path(f"/proc/{proc.pid}/maps")
+    end = time.perf_counter() + timeout
+    while time.perf_counter() < end:
+        try:
+            if name in maps.read_text():
+                return
+        except OSError:
+            break
+        time.sleep(0.05)
+    pytest.fail(f"the child never loaded {name}")
+
+
+@pytest.mark.skipif(not Path("/proc/self/maps").exists(), reason="needs /proc (Linux)")
+@pytest.mark.parametrize("phase", ["parse", "compile", "render"])
 @pytest.mark.parametrize("sig", ["SIGINT", "SIGTERM"])
-def test_interrupted_render_leaves_no_file(tmp_path, sig):
-    out = tmp_path / "out.h5"
+def test_interrupted_render_exits_at_once(tmp_path, sig, phase, busy_machine):
+    """An interrupt while the command line is parsed (numpy just loaded), while numba
+    compiles the kernels from scratch (a fresh NUMBA_CACHE_DIR; signalled 2 s after numba's
+    llvmlite is loaded: compiling takes far longer) or while the render runs (1 s after the
+    start line) ends the command within seconds with one line, status 130 and no file, on a
+    loaded machine."""
+    out = tmp_path / "out"
+    out.mkdir()
+    env = dict(os.environ)
+    if phase == "compile":
+        env["NUMBA_CACHE_DIR"] = str(tmp_path / "numba-cache")
     proc = subprocess.Popen([sys.executable, "-m", "scatterlib", "render", str(EXAMPLE), "-o",
-                             str(out), "--png", str(tmp_path / "o.png"), "--spp", "100000000"],
-                            stderr=subprocess.PIPE, text=True)
-    line = proc.stderr.readline()
-    assert "render:" in line
-    time.sleep(3)
+                             str(out / "out.h5"), "--png", str(out / "o.png"), "--spp",
+                             "100000000"], stderr=subprocess.PIPE, text=True, env=env)
+    if phase == "render":
+        line = proc.stderr.readline()           # after loading (and compiling) the kernels
+        assert "render:" in line and "pixels" in line, line
+        time.sleep(1.0)
+    elif phase == "compile":
+        _wait_for_library(proc, "llvmlite")
+        time.sleep(2.0)
+    else:
+        _wait_for_library(proc, "numpy")
+    sent = time.perf_counter()
     proc.send_signal(getattr(signal, sig))
-    # the signal is held while numba compiles the kernels (cold cache: minutes on a loaded
-    # 2-core machine), then takes effect within one kernel call (< 1 s warm)
-    err = proc.communicate(timeout=600)[1]
+    err = proc.communicate(timeout=120)[1]
+    took = time.perf_counter() - sent
     assert proc.returncode == 130, err
-    assert "Traceback" not in err and "no output was written" in err
-    assert len([x for x in err.splitlines() if "error" in x or "interrupted" in x]) == 1
-    assert os.listdir(tmp_path) == []
+    assert took < 10.0, took
+    assert "Traceback" not in err
+    lines = [x for x in err.splitlines() if "error" in x or "interrupted" in x]
+    assert lines == ["scatterlib: interrupted; no output was written"], err
+    assert os.listdir(out) == []
