@@ -64,6 +64,7 @@ def test_same_seed_same_image_any_threads(integrator):
     a = render(scene, spp=8, threads=1)
     b = render(scene, spp=8, threads=min(2, numba.config.NUMBA_NUM_THREADS))
     assert np.array_equal(a.image, b.image) and np.array_equal(a.image_err, b.image_err)
+    assert a.attrs["scattering_events"] == b.attrs["scattering_events"]
     c = render(scene, spp=8, seed=99)
     assert not np.array_equal(a.image, c.image)
 

@@ -183,3 +183,28 @@ def test_study_outputs(paths, config):
         checked = [float(r["max_abs_moment_z"]) for r in rows if r["moments_checked"] == "True"]
         assert checked and max(checked) < 4.5  # 4 sigma per moment, fixed seed
         assert Path(paths.result("extremes_figure")).is_file()
+
+
+def test_render_outputs(paths, config):
+    """The renderer's report scenes (finite images, errors, PNG) and its error-against-time
+    table (one row per run, finite errors) and figure."""
+    import csv
+
+    from scatterlib.render import read_h5
+
+    render = config["render"]
+    if not render["enabled"]:
+        return
+    for name, settings in render["scenes"].items():
+        if not settings["enabled"]:
+            continue
+        img = read_h5(paths.result("render_image", render_scene=name))
+        assert np.all(np.isfinite(img.image)) and np.all(np.isfinite(img.image_err)), name
+        assert img.attrs["nonfinite_paths"] == 0 and img.attrs["truncated_paths"] == 0, name
+        assert Path(paths.result("render_png", render_scene=name)).stat().st_size > 1000, name
+    if render["convergence"]["enabled"]:
+        rows = list(csv.DictReader(open(paths.result("render_convergence_table"))))
+        assert len(rows) == len(render["convergence"]["times"])
+        assert all(np.isfinite(float(r["rms_error"])) and float(r["rms_predicted"]) > 0
+                   for r in rows)
+        assert Path(paths.result("render_convergence_figure")).stat().st_size > 10_000
