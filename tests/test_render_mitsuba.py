@@ -1,17 +1,17 @@
 """This renderer against Mitsuba 3 (scalar_rgb) on the comparison scenes, region by region.
 
 Mitsuba is an optional extra (scripts/setup.sh installs it): the comparisons skip where it is
-absent, and fail instead under CI (the environment variable CI set), which must have it.
+absent, and fail instead under CI (conftest.skip_or_fail), which must have it.
 """
 
 from __future__ import annotations
 
-import os
 from pathlib import Path
 
 import numpy as np
 import pytest
 from _render_util import Z_MAX, halfspace_scene
+from tests.conftest import skip_or_fail
 
 from scatterlib.errors import ScatterlibError
 from scatterlib.render import load_scene, parse_scene, render
@@ -28,10 +28,8 @@ def mitsuba():
     try:
         import mitsuba  # noqa: F401
     except ImportError:
-        msg = "Mitsuba 3 is not installed (pip install 'scatterlib[mitsuba]')"
-        if os.environ.get("CI"):
-            pytest.fail(f"{msg}; CI must have it (scripts/setup.sh installs it)")
-        pytest.skip(msg)
+        skip_or_fail("Mitsuba 3 is not installed (pip install 'scatterlib[mitsuba]'; "
+                     "scripts/setup.sh installs it)")
     return mitsuba
 
 

@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 from numba import njit
 
 from scatterlib.render.intersect import intersect
@@ -26,6 +27,21 @@ from scatterlib.rng import next_uniform
 
 INF = math.inf
 JIT = dict(cache=True, error_model="numpy")
+
+
+@njit(**JIT)
+def unliteral_flags():
+    """(False, True, 0, -1) as run-time values, to pass to other kernels.
+
+    numba compiles a jitted function once per distinct argument types, and a constant
+    argument (``True``, ``0``, ``-1``, or a variable that still holds its constant initial
+    value, such as ``cur = -1`` before the first boundary) is typed as a literal: every such
+    call site compiled the callee, and everything it calls, again (next_event and
+    splat_vertex four times each, vertex_value three times, flight_update, transmittance,
+    intersect, face_plane and on_face twice: 57 compiled signatures, 17 of them literal
+    variants). Values that come from here are plain boolean and int64, so each callee is
+    compiled once (45 signatures)."""
+    return bool(0), bool(1), np.int64(0), np.int64(-1)
 
 
 @njit(**JIT)

@@ -33,6 +33,7 @@ from scatterlib.phase import hg_cos_sin, hg_pdf
 from scatterlib.render.camera import camera_project
 from scatterlib.render.integrators.common import (
     INF, JIT, flight_update, mean3, renorm, roulette, sample_flight, transmittance,
+    unliteral_flags,
 )
 from scatterlib.render.intersect import fresnel, intersect
 from scatterlib.render.layout import (
@@ -136,6 +137,7 @@ def refraction_point(h_o, z, dl, n):
 def splat_vertex(img, x, y, z, surface, dx, dy, dz, nx, ny, nz, m, k, cur, beta, r, T, cam,
                  shp_i, shp_f, med, tri, bvh_f, bvh_i, par):
     """Join a vertex to the camera and add its contribution to img (flat pixel index)."""
+    NO_SHAPE = unliteral_flags()[3]
     eps = par[P_EPS]
     mr = mean3(r)
     if cur >= 0 and shp_i[cur, SI_KIND] == KIND_DIELECTRIC:
@@ -205,7 +207,8 @@ def splat_vertex(img, x, y, z, surface, dx, dy, dz, nx, ny, nz, m, k, cur, beta,
             if f0 + f1 + f2 <= 0.0:
                 continue
             if not transmittance(y0 + eps * Nx, y1 + eps * Ny, y2 + eps * Nz, wox, woy, woz,
-                                 dist, -1, 0.0, eps, T, shp_i, shp_f, med, tri, bvh_f, bvh_i):
+                                 dist, NO_SHAPE, 0.0, eps, T, shp_i, shp_f, med, tri, bvh_f,
+                                 bvh_i):
                 continue
             w = (1.0 - F) / (ior * ior) * geo / mr
             img[pix, 0] += beta[0] * f0 * T[0] * math.exp(-med[mc, M_ST] * s_in) * w
@@ -246,6 +249,7 @@ def pick_emitter(st, gm, lgt_i, lgt_f):
 def trace_photon(st, gm, img, cnt, cam, shp_i, shp_f, med, lgt_i, lgt_f, tri, bvh_f, bvh_i,
                  par, ipar):
     """One light path: emission, transport, a camera connection at every vertex."""
+    NO, YES, ZERO, NO_SHAPE = unliteral_flags()     # plain values: see unliteral_flags
     eps = par[P_EPS]
     st, j = pick_emitter(st, gm, lgt_i, lgt_f)
     if j < 0:
@@ -264,7 +268,7 @@ def trace_photon(st, gm, img, cnt, cam, shp_i, shp_f, med, lgt_i, lgt_f, tri, bv
         pix, wx, wy, wz, dist, imp = camera_project(cam, ox, oy, oz)
         if pix >= 0:
             cos_o = wx * nx + wy * ny + wz * nz
-            if cos_o > 0.0 and transmittance(ox, oy, oz, wx, wy, wz, dist, -1, 0.0, eps, T,
+            if cos_o > 0.0 and transmittance(ox, oy, oz, wx, wy, wz, dist, NO_SHAPE, 0.0, eps, T,
                                               shp_i, shp_f, med, tri, bvh_f, bvh_i):
                 a = cos_o * area / sel * imp
                 for c in range(3):
@@ -272,7 +276,7 @@ def trace_photon(st, gm, img, cnt, cam, shp_i, shp_f, med, lgt_i, lgt_f, tri, bv
     beta[0], beta[1], beta[2] = w0 / sel, w1 / sel, w2 / sel
     st, u = next_uniform(st, gm)
     h = min(int(3.0 * u), 2)
-    cur = -1
+    cur = NO_SHAPE
     depth = 0
     for _ in range(ipar[IP_MAXEVENTS]):
         t, k, nx, ny, nz = intersect(ox, oy, oz, dx, dy, dz, tmin, INF, cur, shp_i, shp_f, tri,
@@ -283,10 +287,10 @@ def trace_photon(st, gm, img, cnt, cam, shp_i, shp_f, med, lgt_i, lgt_f, tri, bv
             st, ts = sample_flight(st, gm, med, m, h)
             if ts < t:
                 x, y, z = ox + ts * dx, oy + ts * dy, oz + ts * dz
-                flight_update(beta, r, rv, med, m, h, ts, True)
+                flight_update(beta, r, rv, med, m, h, ts, YES)
                 depth += 1
                 cnt[K_SCATTER] += 1
-                splat_vertex(img, x, y, z, False, dx, dy, dz, 0.0, 0.0, 0.0, m, cur, cur, beta,
+                splat_vertex(img, x, y, z, NO, dx, dy, dz, 0.0, 0.0, 0.0, m, cur, cur, beta,
                              r, T, cam, shp_i, shp_f, med, tri, bvh_f, bvh_i, par)
                 gh = med[m, M_G + h]
                 st, u = next_uniform(st, gm)
@@ -311,7 +315,7 @@ def trace_photon(st, gm, img, cnt, cam, shp_i, shp_f, med, lgt_i, lgt_f, tri, bv
                 continue
             if t == INF:
                 return st
-            flight_update(beta, r, rv, med, m, h, t, False)
+            flight_update(beta, r, rv, med, m, h, t, NO)
         if k < 0:
             return st
         px, py, pz = ox + t * dx, oy + t * dy, oz + t * dz
@@ -325,8 +329,8 @@ def trace_photon(st, gm, img, cnt, cam, shp_i, shp_f, med, lgt_i, lgt_f, tri, bv
         if kind == KIND_DIFFUSE:
             x, y, z = px + eps * nx, py + eps * ny, pz + eps * nz
             depth += 1
-            splat_vertex(img, x, y, z, True, dx, dy, dz, nx, ny, nz, 0, k, cur, beta, r, T,
-                         cam, shp_i, shp_f, med, tri, bvh_f, bvh_i, par)
+            splat_vertex(img, x, y, z, YES, dx, dy, dz, nx, ny, nz, ZERO, k, cur, beta,
+                         r, T, cam, shp_i, shp_f, med, tri, bvh_f, bvh_i, par)
             st, u = next_uniform(st, gm)
             st, cp, sp = random_azimuth(st, gm)
             dx, dy, dz = rotate(nx, ny, nz, math.sqrt(1.0 - u), math.sqrt(u), cp, sp)

@@ -24,6 +24,7 @@ from scatterlib.phase import hg_cos_sin, hg_pdf
 from scatterlib.render.camera import camera_ray
 from scatterlib.render.integrators.common import (
     INF, JIT, flight_update, mean3, renorm, roulette, sample_flight, transmittance,
+    unliteral_flags,
 )
 from scatterlib.render.intersect import fresnel, intersect
 from scatterlib.render.layout import (
@@ -110,6 +111,7 @@ def next_event(st, gm, x, y, z, surface, dx, dy, dz, nx, ny, nz, m, k, cur, beta
 def trace_path(st, gm, fx, fy, L, cnt, cam, shp_i, shp_f, med, lgt_i, lgt_f, tri, bvh_f,
                bvh_i, par, ipar):
     """One camera path through image position (fx, fy); its radiance estimate goes to L."""
+    NO, YES, ZERO, NO_SHAPE = unliteral_flags()     # plain values: see unliteral_flags
     ox, oy, oz, dx, dy, dz = camera_ray(cam, fx, fy)
     st, u = next_uniform(st, gm)
     h = min(int(3.0 * u), 2)
@@ -119,7 +121,7 @@ def trace_path(st, gm, fx, fy, L, cnt, cam, shp_i, shp_f, med, lgt_i, lgt_f, tri
     T = np.empty(3)
     vx = vy = vz = 0.0
     specular = True           # the camera, and any dielectric event since the last vertex
-    cur = -1
+    cur = NO_SHAPE
     tmin = 0.0
     depth = 0
     eps = par[P_EPS]
@@ -134,11 +136,11 @@ def trace_path(st, gm, fx, fy, L, cnt, cam, shp_i, shp_f, med, lgt_i, lgt_f, tri
             st, ts = sample_flight(st, gm, med, m, h)
             if ts < t:
                 x, y, z = ox + ts * dx, oy + ts * dy, oz + ts * dz
-                flight_update(beta, r, rv, med, m, h, ts, True)
+                flight_update(beta, r, rv, med, m, h, ts, YES)
                 depth += 1
                 cnt[K_SCATTER] += 1
                 if npl > 0 and shp_i[cur, SI_KIND] == KIND_MATCHED:
-                    st = next_event(st, gm, x, y, z, False, dx, dy, dz, 0.0, 0.0, 0.0, m, cur,
+                    st = next_event(st, gm, x, y, z, NO, dx, dy, dz, 0.0, 0.0, 0.0, m, cur,
                                     cur, beta, r, L, T, shp_i, shp_f, med, lgt_i, lgt_f, tri,
                                     bvh_f, bvh_i, par, ipar)
                 gh = med[m, M_G + h]
@@ -167,7 +169,7 @@ def trace_path(st, gm, fx, fy, L, cnt, cam, shp_i, shp_f, med, lgt_i, lgt_f, tri
                 continue
             if t == INF:
                 return st     # lost in an unbounded medium
-            flight_update(beta, r, rv, med, m, h, t, False)
+            flight_update(beta, r, rv, med, m, h, t, NO)
         if k < 0:
             if env >= 0:
                 pl = 0.0 if specular else lgt_f[env, LF_SEL] / (4.0 * math.pi)
@@ -199,9 +201,9 @@ def trace_path(st, gm, fx, fy, L, cnt, cam, shp_i, shp_f, med, lgt_i, lgt_f, tri
             x, y, z = px + eps * nx, py + eps * ny, pz + eps * nz
             depth += 1
             if npl > 0:
-                st = next_event(st, gm, x, y, z, True, dx, dy, dz, nx, ny, nz, 0, k, cur, beta,
-                                r, L, T, shp_i, shp_f, med, lgt_i, lgt_f, tri, bvh_f, bvh_i,
-                                par, ipar)
+                st = next_event(st, gm, x, y, z, YES, dx, dy, dz, nx, ny, nz, ZERO, k,
+                                cur, beta, r, L, T, shp_i, shp_f, med, lgt_i, lgt_f, tri, bvh_f,
+                                bvh_i, par, ipar)
             st, u = next_uniform(st, gm)
             st, cp, sp = random_azimuth(st, gm)
             cos_t = math.sqrt(1.0 - u)
