@@ -10,8 +10,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from _render_util import Z_MAX, halfspace_scene
 from tests.conftest import skip_or_fail
+from tests.helpers.render_scenes import Z_MAX, halfspace_scene
 
 from scatterlib.errors import ScatterlibError
 from scatterlib.render import load_scene, parse_scene, render
@@ -19,7 +19,7 @@ from scatterlib.render.compare import compare_regions
 from scatterlib.render.mitsuba import check_convertible, render_mitsuba, scene_dict
 from scatterlib.theory.hfunction import halfspace_albedo
 
-SCENES = Path(__file__).resolve().parents[1] / "examples" / "scenes"
+SCENES = Path(__file__).resolve().parents[2] / "examples" / "scenes"
 COMPARE = SCENES / "mitsuba"
 
 
