@@ -287,7 +287,7 @@ def test_timed_runs_have_the_machine_to_themselves(tmp_path):
         "pencil: {g: [0.0], albedo: [0.5], photons: 100, chunks: 3}\n"
         "point: {g: [0.0], albedo: [0.5], photons: 100, chunks: 3}\n"
         "fit: {enabled: false}\nvalidate: {enabled: false}\nsummarize: {enabled: false}\n"
-        "lobe_errors: {enabled: false}\nextremes: {enabled: false}\n"
+        "lobe_errors: {enabled: false}\nextremes: {enabled: false}\nrender: {enabled: false}\n"
         "convergence: {backends: [numba], estimators: [collision], weightings: [implicit],"
         " photons: 100, repeats: 2, law: {methods: [{backend: numba, estimator: collision,"
         " weighting: implicit}], photons: [50, 100], repeats: 2}}\n"

@@ -307,6 +307,7 @@ def test_rerun_only_what_changed(tmp_path, fake_cli):
         "convergence: {enabled: false}\n"
         "lobe_errors: {enabled: false}\n"
         "extremes: {enabled: false}\n"
+        "render: {enabled: false}\n"  # its rules: tests/workflow/test_workflow_outputs.py
     )
     small.write_text(base)
     status, out = snakemake("--cores", "2", "--configfile", DEFAULT, small, env=env)
@@ -378,6 +379,7 @@ def test_resume_after_kill(tmp_path, fake_cli):
         "pencil: {g: [0.0], albedo: [0.5], photons: 100, chunks: 3}\n"
         "point: {g: [0.0], albedo: [0.5], photons: 100, chunks: 3}\n"
         "convergence: {enabled: false}\nlobe_errors: {enabled: false}\nextremes: {enabled: false}\n"
+        "render: {enabled: false}\n"
     )
     argv = [sys.executable, "-m", "snakemake", "--nolock", "--cores", "1", "--configfile",
             str(DEFAULT), str(small)]
