@@ -28,7 +28,7 @@ from tests.workflow.test_workflow import CI, DEFAULT, ROOT, layout
 RULES = sorted((ROOT / "workflow" / "rules").glob("*.smk"))
 CAPTIONS = sorted((ROOT / "workflow" / "report").glob("*.rst"))
 CATEGORIES = {"Lobe fits", "Validation (point source)", "Validation (pencil beam)",
-              "Summary across the sweep", "Convergence and extreme cases"}
+              "Summary across the sweep", "Convergence and extreme cases", "Renderer"}
 STUDY_RULES = {"convergence_study", "lobe_error_study", "extremes_study"}
 
 
@@ -93,7 +93,7 @@ class _Items(SimpleNamespace):
 def _snakemake(config, figure, args):
     return SimpleNamespace(
         config=config,
-        wildcards=SimpleNamespace(g="0.9", albedo="0.5", figure=figure),
+        wildcards=SimpleNamespace(g="0.9", albedo="0.5", figure=figure, render_scene="sphere_milk"),
         params=SimpleNamespace(args=args),
         input=_Items(sim="results/pencil/g0.9_a0.5/sim.h5"),
         output=_Items(fits="results/pencil/g0.9_a0.5/fits.h5", figures="figures"))

@@ -305,7 +305,9 @@ def test_dry_run_plans_every_job_with_its_resources(tmp_path):
     steps = sorted(load_config(DEFAULT_CONFIG)["resources"])
     distinct = {s: {"threads": 1, "mem_mb": 1001 + i, "runtime": 11 + i} for i, s in enumerate(steps)}
     extra = tmp_path / "resources.yaml"
-    extra.write_text(yaml.safe_dump({"resources": distinct}))
+    # the render jobs take theirs from the config's render section
+    render = {"threads": 1, "mem_mb": 1901, "runtime": 91}
+    extra.write_text(yaml.safe_dump({"resources": distinct, "render": render}))
     status, out = run_snakemake("--dry-run", "--forceall", "--workflow-profile", "profiles/slurm",
                                 "--configfile", CI_CONFIG, extra)
     assert status == 0, out
@@ -314,6 +316,7 @@ def test_dry_run_plans_every_job_with_its_resources(tmp_path):
     total = int(re.search(r"^total\s+(\d+)$", out, re.M).group(1))
     assert len(jobs) == total, out
     by_values = {(r["mem_mb"], r["runtime"]): s for s, r in distinct.items()}
+    by_values[(render["mem_mb"], render["runtime"])] = "render"
     profile = yaml.safe_load((PROFILE / "config.yaml").read_text())["default-resources"]
     step_of = {}
     for job in jobs:
@@ -326,7 +329,8 @@ def test_dry_run_plans_every_job_with_its_resources(tmp_path):
     assert all(len(s) == 1 for s in step_of.values()), step_of
     expected = {"simulate_chunk": "simulate", "merge": "merge", "inspect": "inspect", "fit": "fit",
                 "validate_pencil": "validate", "validate_point": "validate",
-                "summarize": "summarize", "convergence_simulate": "convergence"}
+                "summarize": "summarize", "convergence_simulate": "convergence",
+                "render": "render", "render_convergence_run": "render"}
     assert {r: step_of[r].pop() for r in expected} == expected
 
 
@@ -378,6 +382,7 @@ def small_config(tmp_path, outdir) -> Path:
         "convergence": {"enabled": False},
         "lobe_errors": {"enabled": False},
         "extremes": {"enabled": False},
+        "render": {"enabled": False},
         "resources": SMALL_RESOURCES,
     }
     path = tmp_path / f"{Path(outdir).name}.yaml"
