@@ -101,6 +101,11 @@ def expected_counts(config) -> dict[str, int]:
         "extremes_simulate": 2 * n_ex * len(ex["backends"]),
         "extremes_fit": n_ex,
         "extremes_study": 1,
+        # the renderer: one job per enabled report scene; the error-against-time study
+        "render": sum(1 for v in config["render"]["scenes"].values() if v["enabled"]),
+        "render_convergence_reference": 1,
+        "render_convergence_run": len(config["render"]["convergence"]["times"]),
+        "render_convergence_study": 1,
         "all": 1,
     }
 
