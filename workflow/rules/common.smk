@@ -369,3 +369,30 @@ def render_targets():
     if RENDER["convergence"]["enabled"]:
         targets += [str(p) for p in rules.render_convergence_study.output]
     return targets
+
+
+def render_scene_file(wildcards):
+    """The scene file of a `render.scenes` entry: its `file`, or examples/scenes/NAME.yaml."""
+    return RENDER["scenes"][wildcards.render_scene].get(
+        "file", f"examples/scenes/{wildcards.render_scene}.yaml")
+
+
+def render_budget(settings):
+    """`--time SECONDS` or `--spp N` of a scene entry (time wins when both are given)."""
+    if settings.get("time") is not None:
+        return ["--time", fmt(settings["time"])]
+    return ["--spp", str(settings["spp"])] if settings.get("spp") is not None else []
+
+
+def render_command(wildcards, input, output, threads):
+    """`scatterlib render` of one report scene: HDF5 image and tone-mapped PNG."""
+    settings = RENDER["scenes"][wildcards.render_scene]
+    args = ["scatterlib", "render", input.scene, "-o", output.image, "--png", output.png,
+            "--threads", str(threads), "--exposure", fmt(settings.get("exposure", 0.0))]
+    return shlex.join(args + render_budget(settings))
+
+
+def render_convergence_command(input, output, threads, seconds, seed):
+    """A time-limited render of the convergence scene with its own seed."""
+    return shlex.join(["scatterlib", "render", input.scene, "-o", output[0], "--time",
+                       fmt(seconds), "--seed", str(seed), "--threads", str(threads)])
