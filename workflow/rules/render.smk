@@ -1,7 +1,8 @@
 # The renderer (`scatterlib render`, docs/render.md): the master's report's scenes
 # (examples/scenes/NAME.yaml, config `render.scenes`) rendered into the report, and the
 # renderer's RMS pixel error against render time (`render.convergence`). Every rule is one
-# `scatterlib` call; paths come from workflow/layout.py, settings from common.smk's RENDER.
+# `scatterlib` call; paths come from workflow/layout.py, settings (RENDER) and the command
+# helpers (render_command, ...) from common.smk.
 
 
 rule render:
