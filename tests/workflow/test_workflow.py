@@ -104,6 +104,11 @@ def expected_counts(config) -> dict[str, int]:
         "extremes_simulate": 2 * n_ex * len(ex["backends"]),
         "extremes_fit": n_ex,
         "extremes_study": 1,
+        # the renderer: one job per enabled report scene; the error-against-time study
+        "render": sum(1 for v in config["render"]["scenes"].values() if v["enabled"]),
+        "render_convergence_reference": 1,
+        "render_convergence_run": len(config["render"]["convergence"]["times"]),
+        "render_convergence_study": 1,
         "all": 1,
     }
 
@@ -310,6 +315,7 @@ def test_rerun_only_what_changed(tmp_path, fake_cli):
         "convergence: {enabled: false}\n"
         "lobe_errors: {enabled: false}\n"
         "extremes: {enabled: false}\n"
+        "render: {enabled: false}\n"  # its rules: tests/workflow/test_workflow_outputs.py
     )
     small.write_text(base)
     status, out = snakemake("--cores", "2", "--configfile", DEFAULT, small, env=env)
@@ -382,6 +388,7 @@ def test_resume_after_kill(tmp_path, fake_cli):
         "pencil: {g: [0.0], albedo: [0.5], photons: 100, chunks: 3}\n"
         "point: {g: [0.0], albedo: [0.5], photons: 100, chunks: 3}\n"
         "convergence: {enabled: false}\nlobe_errors: {enabled: false}\nextremes: {enabled: false}\n"
+        "render: {enabled: false}\n"
     )
     argv = [sys.executable, "-m", "snakemake", "--nolock", "--cores", "1", "--configfile",
             str(DEFAULT), str(small)]

@@ -78,6 +78,7 @@ CONVERGENCE = config["convergence"]
 LOBE_ERRORS = config["lobe_errors"]
 EXTREMES = config["extremes"]
 RESOURCES = config["resources"]
+RENDER = config["render"]
 
 
 def res(step, key):
@@ -358,3 +359,50 @@ def study_targets():
     if EXTREMES["enabled"]:
         targets.append(rules.extremes_study.output.table)
     return [str(t) for t in targets]
+
+
+# ---- the renderer (workflow/rules/render.smk) ----
+
+
+def render_convergence_times():
+    """The convergence runs' render times as path texts, in config order."""
+    return [fmt(t) for t in RENDER["convergence"]["times"]]
+
+
+def render_targets():
+    """The PNG (and so the HDF5) of every enabled report scene, and the renderer's
+    error-against-time table and figure."""
+    if not RENDER["enabled"]:
+        return []
+    targets = [expand(rules.render.output.png, render_scene=name)[0]
+               for name, settings in RENDER["scenes"].items() if settings["enabled"]]
+    if RENDER["convergence"]["enabled"]:
+        targets += [str(p) for p in rules.render_convergence_study.output]
+    return targets
+
+
+def render_scene_file(wildcards):
+    """The scene file of a `render.scenes` entry: its `file`, or examples/scenes/NAME.yaml."""
+    return RENDER["scenes"][wildcards.render_scene].get(
+        "file", f"examples/scenes/{wildcards.render_scene}.yaml")
+
+
+def render_budget(settings):
+    """`--time SECONDS` or `--spp N` of a scene entry (time wins when both are given)."""
+    if settings.get("time") is not None:
+        return ["--time", fmt(settings["time"])]
+    return ["--spp", str(settings["spp"])] if settings.get("spp") is not None else []
+
+
+def render_command(wildcards, input, output, threads):
+    """`scatterlib render` of one report scene: HDF5 image and tone-mapped PNG."""
+    settings = RENDER["scenes"][wildcards.render_scene]
+    args = ["scatterlib", "render", input.scene, "-o", output.image, "--png", output.png,
+            "--threads", str(threads), "--exposure", fmt(settings.get("exposure", 0.0))]
+    return shlex.join(args + render_budget(settings))
+
+
+def render_convergence_command(input, output, threads, seconds, seed):
+    """A time-limited render of the convergence scene with its own seed."""
+    return shlex.join(["scatterlib", "render", input.scene, "-o", output[0], "--time",
+                       fmt(seconds), "--seed", str(seed), "--threads", str(threads)])
