@@ -143,7 +143,8 @@ def fit(
         with np.errstate(over="ignore", under="ignore", invalid="ignore"):
             res = least_squares(
                 fun, x0, jac=jac, bounds=(lo, hi), method="trf", x_scale="jac",
-                ftol=1e-8, xtol=1e-8, gtol=1e-8,  # 1e-10 moves results < 0.1 sigma, costs 25 % max_nfev=max_nfev,
+                ftol=1e-8, xtol=1e-8, gtol=1e-8,  # 1e-10 moves results < 0.1 sigma, costs 25 %
+                max_nfev=max_nfev,
             )
         x, nfev = res.x, int(res.nfev)
         if res.status <= 0 or not np.all(np.isfinite(x)):
