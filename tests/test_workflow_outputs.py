@@ -108,14 +108,11 @@ def test_hdf5_files_open_and_are_finite(outdir, config):
                 if np.issubdtype(var.dtype, np.floating) and "fits.h5" != path.name:
                     assert np.all(np.isfinite(var.values)), f"{path}: {name} not finite"
         if path.name == "fits.h5":
-            # Fits mark unfitted bins with a declared _FillValue (xarray shows NaN there);
-            # the file itself holds no NaN or inf.
-            import h5py
+            # Fits hold the declared _FillValue (NaN in xarray) only where nothing was computed;
+            # a fitted bin lacking a value, a stored NaN or a non-finite attribute is a bug.
+            from scatterlib.lobes.fitfile import FitFile, missing_values
 
-            with h5py.File(path, "r") as f:
-                for name, dset in f.items():
-                    if dset.dtype.kind == "f":
-                        assert np.all(np.isfinite(dset[()])), f"{path}: {name} not finite"
+            assert missing_values(FitFile.open(path)) == {}, path
         with xr.open_dataset(path, engine="h5netcdf") as ds:
             if path.name == "sim.h5":
                 assert ds.attrs["photons"] == config[path.parts[-3]]["photons"], path

@@ -38,6 +38,7 @@ __all__ = [
     "MODELS", "VARIANTS", "STATS", "MCMC_QUANTILES", "QUANTITIES", "BIN_VARIABLES", "FILL_VALUE",
     "LIGHTS", "STATUS_FLAGS", "fit_key", "fitted_params", "shape_params", "derived_params", "params", "start_names",
     "fit_var", "quantity_var", "cov_var", "start_var", "bin_var", "variables", "write", "FitFile",
+    "missing_values",
 ]
 
 # written where nothing was computed (declared as _FillValue, so xarray decodes it to NaN)
@@ -461,3 +462,82 @@ class FitFile:
     def light(self) -> str:
         """Which light the lobes were fitted to (a key of :data:`LIGHTS`)."""
         return str(self.attrs.get("light", "total"))
+
+
+# ----------------------------------------------------------------------------
+# Check
+# ----------------------------------------------------------------------------
+
+
+def _lsq_names(model, variant):
+    """Least-squares variables every fitted bin of a fit must hold."""
+    names = [fit_var(model, variant, p, st) for st in ("value", "err") for p in params(model, variant, st)]
+    return names + [quantity_var(model, variant, q) for q in _LSQ_QUANTITIES] + [cov_var(model, variant)]
+
+
+def _mcmc_names(model, variant):
+    """MCMC variables every bin where the chain ran (and did not fail) must hold."""
+    names = [fit_var(model, variant, p, st) for st in MCMC_QUANTILES + ("mcmc_tau",)
+             for p in params(model, variant, st)]
+    return names + [quantity_var(model, variant, q) for q in _MCMC_QUANTITIES]
+
+
+def _absent(arr, where):
+    """How many of the bins ``where`` (rho, z) hold no value: NaN (the decoded fill value),
+    inf, or -1 in the integer ``mcmc_converged`` ("not run")."""
+    sel = arr[where]
+    if sel.dtype.kind == "f":
+        bad = ~np.isfinite(sel)
+    else:
+        bad = sel < 0
+    return int(np.count_nonzero(bad.reshape(bad.shape[0], -1).any(axis=1)))
+
+
+def missing_values(ff: FitFile) -> dict[str, int]:
+    """Where a fit file lacks values it must hold: {variable or attribute: bins}; {} if none.
+
+    The writer stores the fill value (NaN once read) where nothing was computed, so "no NaN
+    in the file" holds for every file it writes and tells nothing. What must hold instead:
+
+    * a *fitted* bin of a fit (status without ``no_signal``) has every least-squares
+      variable of that fit: each parameter's value and error, the covariance and chi2, dof,
+      chi2_red, chi2_zero, width, nfev, status;
+    * a bin where MCMC was selected (``mcmc_selected``) and the chain did not fail (status
+      without ``mcmc_failed``) has every MCMC statistic of the fits in ``mcmc_variants``;
+    * a bin with ``fitted`` = 1 has the per-bin variables and both starting estimates;
+    * no float data set stores NaN or inf (``"<stored non-finite values>"``), and every
+      numeric root attribute is finite (``"attribute <name>"``).
+    """
+    out: dict[str, int] = {}
+
+    def add(name, n):
+        if n:
+            out[name] = out.get(name, 0) + n
+
+    add("<stored non-finite values>", ff.nonfinite_values())
+    for k, v in ff.attrs.items():
+        if isinstance(v, (float, np.floating)) and not np.isfinite(v):
+            add(f"attribute {k}", 1)
+    fitted = ff.bin("fitted") > 0
+    for name in ("n_nonzero", "snr", "log_peak"):
+        add(bin_var(name), _absent(ff.bin(name), fitted))
+    for model in MODELS:
+        if any(ff.has(model, v) for v in VARIANTS):
+            for name in start_names(model):
+                if start_var(model, name) in ff._data:
+                    add(start_var(model, name), _absent(ff.start(model, name), fitted))
+    try:
+        mcmc_variants = tuple(ff.settings.get("mcmc_variants", VARIANTS))
+    except ScatterlibError:
+        mcmc_variants = VARIANTS
+    selected = ff.bin("mcmc_selected") > 0
+    for model, variant in ff.fits():
+        status = ff.quantity(model, variant, "status").astype(np.int64)
+        ok = (status & FL.NO_SIGNAL) == 0
+        for name in _lsq_names(model, variant):
+            add(name, _absent(ff._get(name), ok))
+        if variant in mcmc_variants:
+            ran = ok & selected & ((status & FL.MCMC_FAILED) == 0)
+            for name in _mcmc_names(model, variant):
+                add(name, _absent(ff._get(name), ran))
+    return out

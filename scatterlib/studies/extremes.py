@@ -4,8 +4,8 @@ For each simulation file of the extreme grid (g near +-1, albedo 0 ... 1) one ro
 every tally is finite, the escaped weight and the diffusion estimate of the cut-off bias,
 the largest |z-score| of the absorption moments against their exact values (where defined:
 albedo < 1 and nothing escaped), the source-adjacent and on-axis bins, and, when a fit file of
-the same point is given, how many bins each lobe fit fitted, flagged or left with non-finite
-values (which must be none).
+the same point is given, how many bins each lobe fit fitted cleanly or flagged, and how many
+values a fitted bin lacks (which must be none).
 """
 
 from __future__ import annotations
@@ -47,11 +47,16 @@ def source_bins(result) -> dict[str, float]:
 
 
 def fit_summary(fit_path: str) -> dict[str, object]:
-    """Non-finite values (must be 0) and fitted/flagged bin counts per model of a fit file."""
-    from scatterlib.lobes.fitfile import FitFile, fit_key
+    """Missing values (must be 0) and clean/flagged bin counts per model of a fit file.
+
+    ``fit_nonfinite_values`` counts what :func:`scatterlib.lobes.fitfile.missing_values` finds:
+    fitted bins without a value (the fill value) in a least-squares or selected MCMC variable,
+    NaN or inf stored in the file, non-finite attributes.
+    """
+    from scatterlib.lobes.fitfile import FitFile, fit_key, missing_values
 
     ff = FitFile.open(fit_path)
-    out: dict[str, object] = {"fit_nonfinite_values": ff.nonfinite_values()}
+    out: dict[str, object] = {"fit_nonfinite_values": sum(missing_values(ff).values())}
     for model, variant in sorted(ff.fits(), key=lambda fit: fit_key(*fit)):  # columns by name
         status = ff.quantity(model, variant, "status")
         out[f"{fit_key(model, variant)}_clean"] = int(np.count_nonzero(status == 0))
