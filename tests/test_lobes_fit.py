@@ -211,4 +211,8 @@ def test_log_residuals_option():
     data, r_lin = _fit_synthetic(spec, [np.log(20.0), 15.0, 1.0], 0.4, rng)
     r_log = lsq.fit(spec, data, GRID, r_lin.x, theta_p=0.4, residuals="log")
     assert np.all(np.abs(r_log.x - r_lin.x) < 5 * r_lin.err)
-    assert r_log.chi2 >= r_lin.chi2 * 0.999  # reported chi^2 is the linear one: LSQ-linear minimises it
+    # with fixed weights (the file's errors) the reported chi^2 is the linear objective, which
+    # linear least squares minimises (with model-based weights each fit's chi^2 has its own weights)
+    d_lin = lsq.fit(spec, data, GRID, r_lin.x, theta_p=0.4, weights="data")
+    d_log = lsq.fit(spec, data, GRID, r_lin.x, theta_p=0.4, residuals="log", weights="data")
+    assert d_log.chi2 >= d_lin.chi2 * 0.999

@@ -27,7 +27,7 @@ bins. No division by zero either way.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -159,7 +159,11 @@ class AngularGrid:
 
 @dataclass
 class LobeData:
-    """One spatial bin's radiance, scaled to a peak of 1 and folded, ready to fit."""
+    """One spatial bin's radiance, scaled to a peak of 1 and folded, ready to fit.
+
+    ``d``, ``sigma`` and ``chi2_const`` are the folded data under one set of variances: the
+    file's own errors after :func:`prepare`, the model-based variances after :func:`reweight`.
+    """
 
     d: np.ndarray  # folded, scaled data (J,)
     sigma: np.ndarray  # folded, scaled sigma (J,), > 0 where used
@@ -173,6 +177,9 @@ class LobeData:
     L: np.ndarray | None = None  # unfolded scaled radiance (theta, phi)
     err: np.ndarray | None = None  # unfolded scaled errors as given (0 where no counts)
     floor: np.ndarray | None = None  # unfolded scaled sigma used for zero bins (theta, phi)
+    use: np.ndarray | None = None  # unfolded bins in chi^2 (theta, phi)
+    model_sigma: np.ndarray | None = None  # unfolded model-based sigma after :func:`reweight`, else None
+    sigma_known: bool = False  # sigma is the exact noise (synthetic Gaussian data): never re-weighted
 
 
 def noise_floor_constant(L, err, solid_angle):
@@ -181,6 +188,25 @@ def noise_floor_constant(L, err, solid_angle):
     if not np.any(pos):
         return 0.0
     return float(np.median(err[pos] ** 2 * solid_angle[pos] / L[pos]))
+
+
+def fold(Ls, sig, use, grid: AngularGrid):
+    """Inverse-variance fold of mirror pairs: (dbar, sigma_f, used, chi2_const), see the module text."""
+    ti, k1, k2 = grid.fold_index()
+    d1, d2 = Ls[ti, k1], Ls[ti, k2]
+    s1, s2 = sig[ti, k1], sig[ti, k2]
+    u1, u2 = use[ti, k1], use[ti, k2]
+    self_pair = k1 == k2
+    w1 = np.where(u1, 1.0 / s1**2, 0.0)
+    w2 = np.where(u2 & ~self_pair, 1.0 / s2**2, 0.0)
+    wsum = w1 + w2
+    used = wsum > 0
+    wsafe = np.where(used, wsum, 1.0)
+    dbar = (w1 * d1 + w2 * d2) / wsafe
+    sf = np.where(used, 1.0 / np.sqrt(wsafe), 1.0)
+    both = u1 & u2 & ~self_pair
+    const = float(np.sum(np.where(both, (d1 - d2) ** 2 / (s1**2 + s2**2), 0.0)))
+    return dbar, sf, used, const
 
 
 def prepare(L, err, grid: AngularGrid, zero_policy: str = "floor") -> LobeData:
@@ -206,41 +232,44 @@ def prepare(L, err, grid: AngularGrid, zero_policy: str = "floor") -> LobeData:
         sig = np.where(has, es, 1.0)
         use = has.copy()
     snr = float(np.sqrt(np.sum((Ls[has] / es[has]) ** 2))) if n_nonzero else 0.0
-    ti, k1, k2 = grid.fold_index()
-    d1, d2 = Ls[ti, k1], Ls[ti, k2]
-    s1, s2 = sig[ti, k1], sig[ti, k2]
-    u1, u2 = use[ti, k1], use[ti, k2]
-    self_pair = k1 == k2
-    w1 = np.where(u1, 1.0 / s1**2, 0.0)
-    w2 = np.where(u2 & ~self_pair, 1.0 / s2**2, 0.0)
-    wsum = w1 + w2
-    used = wsum > 0
-    wsafe = np.where(used, wsum, 1.0)
-    dbar = (w1 * d1 + w2 * d2) / wsafe
-    sf = np.where(used, 1.0 / np.sqrt(wsafe), 1.0)
-    both = u1 & u2 & ~self_pair
-    const = float(np.sum(np.where(both, (d1 - d2) ** 2 / (s1**2 + s2**2), 0.0)))
-    n_used_full = int(np.count_nonzero(use))
+    dbar, sf, used, const = fold(Ls, sig, use, grid)
     return LobeData(
         d=dbar,
         sigma=sf,
         used=used,
         scale=scale,
         chi2_const=const,
-        n_used_full=n_used_full,
+        n_used_full=int(np.count_nonzero(use)),
         n_nonzero=n_nonzero,
         snr=snr,
         count_weight=c,
         L=Ls,
         err=np.where(has, es, 0.0),
         floor=np.where(has, 0.0, sig if zero_policy == "floor" and c > 0 else 0.0),
+        use=use,
     )
+
+
+def reweight(data: LobeData, grid: AngularGrid, variance) -> LobeData:
+    """The same data folded with the variances ``variance`` (theta, phi) instead of its own errors.
+
+    Only ``d``, ``sigma``, ``chi2_const`` and ``model_sigma`` change; the bins in use, the scale, the counts and
+    the file's errors stay. Variances symmetric under phi -> -phi (as a model's are) fold the
+    mirror pair into its plain mean.
+    """
+    variance = np.asarray(variance, float)
+    if variance.shape != data.L.shape or not np.all(variance[data.use] > 0):
+        raise ValueError("variance must be > 0 in every bin in use")
+    sig = np.sqrt(np.where(data.use, variance, 1.0))
+    dbar, sf, used, const = fold(data.L, sig, data.use, grid)
+    return replace(data, d=dbar, sigma=sf, used=used, chi2_const=const, model_sigma=sig)
 
 
 def fold_known_sigma(L, sigma, grid: AngularGrid, scale: float | None = None) -> LobeData:
     """Fold data with known, strictly positive Gaussian errors (negative values allowed).
 
     For synthetic tests with exactly known noise; real files go through :func:`prepare`.
+    Least squares keeps these errors (no model-based re-weighting: they are exact).
     """
     L = np.asarray(L, float)
     sigma = np.asarray(sigma, float)
@@ -248,18 +277,11 @@ def fold_known_sigma(L, sigma, grid: AngularGrid, scale: float | None = None) ->
         raise ValueError("sigma must be > 0")
     scale = float(np.max(np.abs(L))) if scale is None else float(scale)
     Ls, ss = L / scale, sigma / scale
-    ti, k1, k2 = grid.fold_index()
-    self_pair = k1 == k2
-    w1 = 1.0 / ss[ti, k1] ** 2
-    w2 = np.where(self_pair, 0.0, 1.0 / ss[ti, k2] ** 2)
-    wsum = w1 + w2
-    dbar = (w1 * Ls[ti, k1] + w2 * Ls[ti, k2]) / wsum
-    const = float(
-        np.sum(np.where(self_pair, 0.0, (Ls[ti, k1] - Ls[ti, k2]) ** 2 / (ss[ti, k1] ** 2 + ss[ti, k2] ** 2)))
-    )
+    use = np.ones(L.shape, bool)
+    dbar, sf, used, const = fold(Ls, ss, use, grid)
     return LobeData(
-        d=dbar, sigma=1.0 / np.sqrt(wsum), used=np.ones(dbar.size, bool), scale=scale,
+        d=dbar, sigma=sf, used=used, scale=scale,
         chi2_const=const, n_used_full=L.size, n_nonzero=int(np.count_nonzero(L > 0)),
         snr=float(np.sqrt(np.sum((Ls / ss) ** 2))), count_weight=0.0,
-        L=Ls, err=ss, floor=np.zeros_like(Ls),
+        L=Ls, err=ss, floor=np.zeros_like(Ls), use=use, sigma_known=True,
     )

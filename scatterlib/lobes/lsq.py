@@ -22,10 +22,14 @@ from scipy.optimize import least_squares
 from . import flags as FL
 from . import forward as F
 from . import models as M
-from .data import AngularGrid, LobeData
+from .data import AngularGrid, LobeData, reweight
+from .variance import fit_variance_model
 from .estimate import wrap_angle
 
 RESIDUAL_SPACES = ("linear", "log")
+WEIGHTS = ("model", "data")  # model-based variances (IRLS) or the file's own errors
+IRLS_TOL = 0.01  # re-weighting stops when no parameter moves by more than this many errors
+IRLS_MAX_ITER = 10
 COND_MAX = 1e10  # singular-value ratio beyond which a fit is flagged DEGENERATE
 
 
@@ -43,7 +47,9 @@ class FitResult:
     theta_p: float  # lobe axis used (fixed) or fitted (free), wrapped to (-pi, pi]
     width: float = np.nan  # angle (rad) at which log L drops by 1 from the axis
     chi2_zero: float = np.nan  # sum over zero-count bins of (model / noise floor)^2
-    objective: float = np.nan  # the full (unfolded) linear chi^2 the optimiser saw
+    objective: float = np.nan  # the full (unfolded) linear chi^2 the optimiser saw (its weights)
+    data: LobeData | None = None  # the bin's data with the weights of this result (MCMC samples it)
+    iterations: int = 0  # re-weightings (model-based weights)
 
     @property
     def chi2_red(self) -> float:
@@ -100,29 +106,14 @@ def chi2_linear(spec, x, data: LobeData, geom: F.Geometry):
     return float(r @ r) + data.chi2_const, J[0] / sig[:, None]
 
 
-def fit(
-    spec: F.ModelSpec,
-    data: LobeData,
-    grid: AngularGrid,
-    x0,
-    theta_p: float | None = None,
-    residuals: str = "linear",
-    max_nfev: int = 200,
-) -> FitResult:
-    """Least-squares fit of one bin. ``theta_p`` is the fixed axis (fixed variant)."""
-    if residuals not in RESIDUAL_SPACES:
-        raise ValueError(f"residuals must be one of {RESIDUAL_SPACES}")
-    if spec.variant == "fixed" and theta_p is None:
-        raise ValueError("the fixed variant needs theta_p")
-    geom = F.Geometry(grid, theta_p if spec.variant == "fixed" else None, mask=data.used)
+def _solve(spec, data: LobeData, geom: F.Geometry, x0, residuals: str, max_nfev: int, wlog=None):
+    """One ``least_squares`` run with the weights of ``data``: (x, nfev, failed)."""
     d, sig = data.d[data.used], data.sigma[data.used]
     lo, hi = spec.bounds
-    x0 = clip_into(x0, lo, hi)
-    status = 0
     if residuals == "log":
         pos = d > 0
         logd = np.log(np.where(pos, d, 1.0))
-        wlog = np.where(pos, d / sig, 0.0)
+        wlog = np.where(pos, d / sig if wlog is None else wlog, 0.0)
 
         def fun(x):
             m = F.predict(spec, x[None], geom)[0]
@@ -146,14 +137,79 @@ def fit(
                 ftol=1e-8, xtol=1e-8, gtol=1e-8,  # 1e-10 moves results < 0.1 sigma, costs 25 %
                 max_nfev=max_nfev,
             )
-        x, nfev = res.x, int(res.nfev)
-        if res.status <= 0 or not np.all(np.isfinite(x)):
-            status |= FL.LSQ_FAILED
+        x, nfev, failed = res.x, int(res.nfev), res.status <= 0 or not np.all(np.isfinite(res.x))
     except (ValueError, np.linalg.LinAlgError, FloatingPointError):
-        x, nfev = x0.copy(), 0
-        status |= FL.LSQ_FAILED
+        x, nfev, failed = np.array(x0, float), 0, True
     if not np.all(np.isfinite(x)):
-        x = x0.copy()
+        x = np.array(x0, float)
+    return x, nfev, bool(failed)
+
+
+def model_weighted(spec, x, data: LobeData, grid: AngularGrid, theta_p=None) -> LobeData:
+    """``data`` re-weighted with the model-based variances of parameters x
+    (:mod:`scatterlib.lobes.variance`: the law fitted to the file's variances against m(x))."""
+    geom = F.Geometry(grid, theta_p if spec.variant == "fixed" else None)
+    with np.errstate(over="ignore", under="ignore", invalid="ignore"):
+        m = grid.unfold(F.predict(spec, np.asarray(x, float)[None], geom)[0])
+    m = np.where(np.isfinite(m), m, 0.0)
+    law = fit_variance_model(m, data.err, grid.solid_angle, data.use, data.count_weight)
+    return reweight(data, grid, law(m, grid.solid_angle))
+
+
+def fit(
+    spec: F.ModelSpec,
+    data: LobeData,
+    grid: AngularGrid,
+    x0,
+    theta_p: float | None = None,
+    residuals: str = "linear",
+    max_nfev: int = 200,
+    weights: str = "model",
+) -> FitResult:
+    """Least-squares fit of one bin. ``theta_p`` is the fixed axis (fixed variant).
+
+    ``weights="model"`` (default): iteratively re-weighted least squares with the
+    model-based variances of :func:`scatterlib.lobes.data.model_variance`, starting from a
+    fit with the file's errors and re-weighting at the current parameters until no
+    parameter moves by more than ``IRLS_TOL`` of its error (at most ``IRLS_MAX_ITER``
+    re-weightings; flag ``lsq_failed`` if that is not enough). ``weights="data"``: the
+    file's own errors (Neyman's chi^2; biased for sharp lobes, docs/lobes.md). Data with
+    known errors (:func:`scatterlib.lobes.data.fold_known_sigma`) keep them either way.
+    The returned ``FitResult.data`` holds the weights of the result (what MCMC samples).
+    """
+    if residuals not in RESIDUAL_SPACES:
+        raise ValueError(f"residuals must be one of {RESIDUAL_SPACES}")
+    if weights not in WEIGHTS:
+        raise ValueError(f"weights must be one of {WEIGHTS}")
+    if spec.variant == "fixed" and theta_p is None:
+        raise ValueError("the fixed variant needs theta_p")
+    tp_fixed = theta_p if spec.variant == "fixed" else None
+    geom = F.Geometry(grid, tp_fixed, mask=data.used)
+    lo, hi = spec.bounds
+    x0 = clip_into(x0, lo, hi)
+    status = 0
+    x, nfev, failed = _solve(spec, data, geom, x0, residuals, max_nfev)
+    iterations = 0
+    if weights == "model" and not data.sigma_known and not failed:
+        settled = False
+        for iterations in range(1, IRLS_MAX_ITER + 1):
+            wdata = model_weighted(spec, x, data, grid, tp_fixed)
+            wlog = None
+            if residuals == "log":
+                wlog = F.predict(spec, x[None], geom)[0] / wdata.sigma[wdata.used]
+            x_new, n, failed = _solve(spec, wdata, geom, x, residuals, max_nfev, wlog)
+            nfev += n
+            with np.errstate(over="ignore", under="ignore", invalid="ignore"):
+                _, Jw = chi2_linear(spec, x_new, wdata, geom)
+            err = np.sqrt(np.clip(np.diag(covariance_from_jacobian(np.nan_to_num(Jw))[0]), 0, None))
+            settled = bool(np.all(np.abs(x_new - x) <= IRLS_TOL * err))
+            x = x_new
+            if settled or failed:
+                break
+        failed = failed or not settled
+        data = model_weighted(spec, x, data, grid, tp_fixed)
+    if failed:
+        status |= FL.LSQ_FAILED
     with np.errstate(over="ignore", under="ignore", invalid="ignore"):
         chi2, Jw = chi2_linear(spec, x, data, geom)
     if not (np.isfinite(chi2) and np.all(np.isfinite(Jw))):
@@ -180,14 +236,18 @@ def fit(
         if abs(x[2]) < 1e-6 or not np.all(np.isfinite(M.de_seed_from_internal(*x[:3]))):
             status |= FL.SEED_PARAMS_UNDEFINED
     chi2r, dof, chi2z = report_chi2(spec, x, data, grid, tp)
-    return FitResult(spec, x, cov, chi2r, dof, status, nfev, tp, width, chi2_zero=chi2z, objective=chi2)
+    return FitResult(spec, x, cov, chi2r, dof, status, nfev, tp, width, chi2_zero=chi2z, objective=chi2,
+                     data=data, iterations=iterations)
 
 
 def report_chi2(spec, x, data: LobeData, grid: AngularGrid, theta_p=None):
     """The reported goodness of fit of parameters x, on the unfolded grid.
 
     Returns (chi2, dof, chi2_zero): chi2 = sum over bins with counts of
-    ((m - L)/sigma)^2 with the file's errors, dof = (bins with counts) - (parameters);
+    ((m - L)/sigma)^2, sigma the weights of the fit: the model-based sigma where ``data`` was
+    re-weighted (Pearson's chi^2 of the quasi-likelihood), else the file's errors (a bin
+    that caught one light count has a tiny error and can add thousands there);
+    dof = (bins with counts) - (parameters);
     chi2_zero = sum over zero-count bins of (m/floor)^2 (0 when zero bins are excluded).
     Zero bins are left out of chi2 because their floor-sigma contributions are
     ~0 for a correct model and would drag chi2/dof below 1.
@@ -196,7 +256,8 @@ def report_chi2(spec, x, data: LobeData, grid: AngularGrid, theta_p=None):
     with np.errstate(over="ignore", under="ignore", invalid="ignore"):
         m = grid.unfold(F.predict(spec, np.asarray(x, float)[None], geom)[0])
         has = data.err > 0
-        r = np.where(has, (m - data.L) / np.where(has, data.err, 1.0), 0.0)
+        sig = data.err if data.model_sigma is None else data.model_sigma
+        r = np.where(has, (m - data.L) / np.where(has, sig, 1.0), 0.0)
         fl = data.floor > 0
         rz = np.where(fl, m / np.where(fl, data.floor, 1.0), 0.0)
         chi2 = float(np.sum(r * r))

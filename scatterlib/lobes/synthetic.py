@@ -24,19 +24,59 @@ def true_radiance(spec: F.ModelSpec, x, grid: AngularGrid, theta_p: float | None
     return out
 
 
-def batch_noise(L_true, grid: AngularGrid, rng, peak_counts=1e4, batches=20):
-    """Poisson counts in independent batches, summarised like the tracer does.
+# Calibration of the scores' weights, from a g = 0.9, albedo 0.5 pencil run (1e6 photons, the
+# tracer's 32 batches): there q = err^2 dOmega / L, the radiance of one "count-equivalent",
+# is 0.35-0.5x its median in the dim third of a lobe's bins and 2.6-3.2x in the bins with
+# >= 100 count-equivalents (implicit capture: light reaching dim directions scattered more
+# often, and each collision multiplies a photon's weight by the albedo). ORDER_SLOPE extra
+# collisions per e-fold of dimness give 0.25-0.5x and 3-4x on the DE fits of those bins
+# (a slightly wider spread than the run's, so the tests see at least the real one). The
+# weights of equal-order photons are equal here; correlated scores of one photon in the same
+# bin are not modelled.
+ORDER_SLOPE = 0.3
+ALBEDO = 0.5
+BATCHES = 32  # the tracer's default batches per run
 
-    The expected number of counts in bin j is N_j = L_j dOmega_j / c with c set so
-    that the brightest bin expects ``peak_counts``. Returns (L, err): the batch
-    mean and its standard error (value 0 and error 0 in bins without counts).
+
+def _order_probabilities(k_mean, kmax):
+    """P(K = k), k = 0..kmax, of a Poisson number K of extra collisions (mean ``k_mean``, any shape)."""
+    k = np.arange(kmax + 1)
+    from scipy.stats import poisson
+
+    return poisson.pmf(k, np.asarray(k_mean)[..., None])
+
+
+def batch_noise(L_true, grid: AngularGrid, rng, peak_counts=1e4, batches=BATCHES, albedo=ALBEDO,
+                order_slope=ORDER_SLOPE):
+    """Scores of weighted counts in independent batches, summarised like the tracer does.
+
+    A count (a scoring collision) in bin j has the weight albedo^K, where K, the number of
+    extra collisions, is Poisson with mean ``order_slope * log(L_max / L_j)`` (dimmer bins see
+    more-scattered, lighter photons; ``order_slope = 0``: equal weights, pure Poisson counts).
+    The expected number of counts in the brightest bin is ``peak_counts``; every bin's
+    expected radiance is exactly ``L_true``. Each batch holds a Poisson number of counts of
+    each weight (the thinning of one Poisson stream by K), and the result is the batch mean
+    and its standard error, as :mod:`scatterlib.tally` computes them (ddof 1; value 0 and
+    error 0 in bins without counts).
+
+    Returns:
+        (L, err), each shaped like ``L_true``.
     """
+    L_true = np.asarray(L_true, float)
     sa = grid.solid_angle
-    n_exp = L_true * sa
-    c = float(np.max(n_exp)) / peak_counts
-    lam = n_exp / c / batches
+    pos = L_true > 0
+    k_mean = np.zeros(L_true.shape)  # in logs: the ratio of the peak to a denormal tail overflows
+    k_mean[pos] = order_slope * (np.log(np.max(L_true)) - np.log(L_true[pos]))
+    kmax = int(np.ceil(np.max(k_mean) + 8 * np.sqrt(np.max(k_mean)) + 8))
+    pk = _order_probabilities(k_mean, kmax)  # (..., kmax + 1)
+    wk = float(albedo) ** np.arange(kmax + 1)
+    mean_w = np.sum(pk * wk, axis=-1)  # E[weight] per bin
+    # counts per bin: radiance x solid angle / (radiance of one unit-weight count)
+    n_exp = L_true * sa / mean_w
+    unit = float(np.max(n_exp)) / peak_counts  # the weight-1 count's L dOmega
+    lam = (n_exp / unit)[..., None] * pk / batches  # (..., kmax + 1) expected counts per batch
     counts = rng.poisson(np.broadcast_to(lam, (batches,) + lam.shape))
-    vals = counts * (c * batches / sa)
+    vals = (counts @ wk) * (unit * batches / sa)  # per-batch radiance estimates, mean = L_true
     L = vals.mean(axis=0)
     err = vals.std(axis=0, ddof=1) / np.sqrt(batches)
     return L, err
@@ -52,7 +92,7 @@ def gaussian_noise(L_true, grid: AngularGrid, rng, peak_counts=1e4, floor_counts
 
 
 def write_fake_simulation(path, n_rho=4, n_z=5, n_theta=18, n_phi=18, seed=0, peak_counts=3e3,
-                          batches=20, model="de", empty_bins=((0, 0),)):
+                          batches=BATCHES, model="de", empty_bins=((0, 0),)):
     """A small pencil-like file in the tracer's format, with known DE or SG lobes.
 
     The lobe in bin (i, j) points at theta_p = 0.3 + 0.6 i - 0.3 j with
