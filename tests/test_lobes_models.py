@@ -114,11 +114,18 @@ def test_numba_kernel_matches_numpy(spec):
     L, err = S.gaussian_noise(S.true_radiance(spec, x, grid, 0.4), grid, rng)
     data = D.fold_known_sigma(L, err, grid)
     geom = F.Geometry(grid, 0.4 if spec.variant == "fixed" else None, mask=data.used)
-    lp = mcmc.log_probability_factory(spec, data, geom)
     X = x[None] + 0.01 * rng.standard_normal((7, x.size))
     X[:, 0] -= np.log(data.scale)
-    r = (F.predict(spec, X, geom) - data.d[data.used]) / data.sigma[data.used]
-    np.testing.assert_allclose(lp(X), -0.5 * np.sum(r * r, axis=1), rtol=1e-10)
+    m, Jm = F.predict(spec, X, geom, jac=True)
+    r = (m - data.d[data.used]) / data.sigma[data.used]
+    loglike = -0.5 * np.sum(r * r, axis=1)
+    lp_flat = mcmc.log_probability_factory(spec, data, geom, prior="flat")
+    np.testing.assert_allclose(lp_flat(X), loglike, rtol=1e-10)
+    # Jeffreys: + log sqrt(det F), F = J^T W J of the bin-averaged model (numpy's Jacobian)
+    Jw = Jm / data.sigma[data.used][None, :, None]
+    logdet = np.array([0.5 * np.linalg.slogdet(J.T @ J)[1] for J in Jw])
+    lp_jeff = mcmc.log_probability_factory(spec, data, geom, prior="jeffreys")
+    np.testing.assert_allclose(lp_jeff(X), loglike + logdet, rtol=1e-8)
     kernels.warm_up()
 
 

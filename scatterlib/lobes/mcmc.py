@@ -18,6 +18,7 @@ discarded; quantiles (16, 50, 84 %) come from the rest, thinned by tau_min/2.
 
 from __future__ import annotations
 
+import time
 import warnings
 from dataclasses import dataclass, field
 
@@ -33,6 +34,7 @@ from .estimate import wrap_angle
 from .lsq import FitResult
 
 QUANTILES = (16.0, 50.0, 84.0)
+PRIORS = ("jeffreys", "flat")
 
 
 @dataclass
@@ -42,6 +44,7 @@ class McmcSettings:
     tau_rtol: float = 0.2
     chunk: int = 200
     max_steps: int = 5000
+    prior: str = "jeffreys"  # or "flat" (flat in the fitted parameters inside the bounds)
 
     def walkers(self, n_params: int) -> int:
         return self.n_walkers if self.n_walkers > 0 else max(8, 2 * n_params + 4)
@@ -67,14 +70,19 @@ class McmcResult:
     derived: dict = field(default_factory=dict)  # derived parameter name -> (p16, median, p84)
     samples: np.ndarray | None = None  # thinned flat chain (kept only on request)
     error: str = ""  # why the chain failed (status MCMC_FAILED), else empty
+    seconds: float = 0.0  # CPU time of the chain (this process)
 
 
-def log_probability_factory(spec: F.ModelSpec, data: LobeData, geom: F.Geometry):
-    """Vectorised log posterior: X (W, P) -> (W,)."""
+def log_probability_factory(spec: F.ModelSpec, data: LobeData, geom: F.Geometry, prior: str = "jeffreys"):
+    """Vectorised log posterior: X (W, P) -> (W,): -chi^2/2 plus the log prior (``PRIORS``),
+    -inf outside the bounds."""
+    if prior not in PRIORS:
+        raise ValueError(f"prior must be one of {PRIORS}")
     d = np.ascontiguousarray(data.d[data.used])
     isig = np.ascontiguousarray(1.0 / data.sigma[data.used])
     lo, hi = spec.bounds
     is_de, free = spec.model == "de", spec.variant == "free"
+    jeffreys = prior == "jeffreys"
     omega = np.ascontiguousarray(geom.omega)
     w = np.ascontiguousarray(geom.w)
     tfix = np.ascontiguousarray(geom.t) if not free else np.zeros((1, 1))
@@ -86,8 +94,10 @@ def log_probability_factory(spec: F.ModelSpec, data: LobeData, geom: F.Geometry)
         out = np.full(X.shape[0], -np.inf)
         if np.any(inside):
             Xi = np.ascontiguousarray(X[inside], dtype=float)
-            chi2 = kernels.chi2_walkers(is_de, free, Xi, omega, w, tfix, sfix, d, isig, np.empty(Xi.shape[0]))
-            lp = -0.5 * chi2
+            n = Xi.shape[0]
+            chi2, logprior = np.empty(n), np.empty(n)
+            kernels.log_posterior_walkers(is_de, free, jeffreys, Xi, omega, w, tfix, sfix, d, isig, chi2, logprior)
+            lp = -0.5 * chi2 + logprior
             out[inside] = np.where(np.isfinite(lp), lp, -np.inf)
         return out
 
@@ -141,11 +151,13 @@ def run(
 ) -> McmcResult:
     """Sample the posterior of one bin around the least-squares optimum ``fit``."""
     settings = settings or McmcSettings()
+    t0 = time.process_time()
+    data = fit.data if fit.data is not None else data  # the weights of the least squares
     P = spec.n_params
     nw = settings.walkers(P)
     rng = np.random.default_rng(seed)
     geom = F.Geometry(grid, fit.theta_p if spec.variant == "fixed" else None, mask=data.used)
-    log_prob = log_probability_factory(spec, data, geom)
+    log_prob = log_probability_factory(spec, data, geom, settings.prior)
     nan = np.full(P, np.nan)
     try:
         p0 = _initial_walkers(spec, fit.x.copy(), fit.cov, nw, rng, log_prob)
@@ -193,7 +205,8 @@ def run(
         tau_out = np.where(np.isfinite(tau), tau, float(steps))
         return McmcResult(
             med, p16, p84, tau_out, float(np.mean(sampler.acceptance_fraction)), steps,
-            converged, status, derived, flat if keep_samples else None,
+            converged, status, derived, flat if keep_samples else None, seconds=time.process_time() - t0,
         )
     except (ValueError, np.linalg.LinAlgError, FloatingPointError) as exc:  # pragma: no cover
-        return McmcResult(nan, nan, nan, np.full(P, np.nan), np.nan, 0, False, FL.MCMC_FAILED, error=str(exc))
+        return McmcResult(nan, nan, nan, np.full(P, np.nan), np.nan, 0, False, FL.MCMC_FAILED, error=str(exc),
+                          seconds=time.process_time() - t0)
