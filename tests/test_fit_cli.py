@@ -105,8 +105,67 @@ def test_reader_matches_xarray(fitted):
             np.testing.assert_array_equal(ff.quantity(model, variant, q), ds[FF.quantity_var(model, variant, q)].values)
         np.testing.assert_array_equal(ff.cov(model, variant), ds[FF.cov_var(model, variant)].values)
     assert compared > 100
-    assert np.isnan(ff.param("sg", "fixed", "log_mu")[0, 0]) and ff.nonfinite_values() == 0
+    assert np.isnan(ff.param("sg", "fixed", "log_mu")[0, 0])
     assert ff.source("scene") == ds.attrs["source_scene"] == "pencil" and ff.light == "total"
+
+
+def _corrupt(src, dst, edit):
+    """A copy of fit file ``src`` at ``dst`` with ``edit(h5py.File)`` applied."""
+    import shutil
+
+    import h5py
+
+    shutil.copy(src, dst)
+    with h5py.File(dst, "r+") as f:
+        edit(f)
+    return dst
+
+
+def _set(name, index, value):
+    def edit(f):
+        arr = f[name][()]
+        arr[index] = value
+        f[name][...] = arr
+    return edit
+
+
+def test_missing_values_finds_holes_in_fitted_bins(fitted, tmp_path):
+    """A sound file has none; a fill value (or NaN) in a fitted bin's value, error, covariance
+    or selected MCMC statistic, or a non-finite attribute, is found; the fill value where
+    nothing was computed is not."""
+    out, _ = fitted
+    ff = FF.FitFile.open(out)
+    assert FF.missing_values(ff) == {}
+    fill = FF.FILL_VALUE
+    kappa = FF.fit_var("de", "free", "kappa")
+    assert np.isfinite(ff.param("de", "free", "kappa")[1, 2]) and ff.bin("mcmc_selected")[1, 2] == 1
+    cases = {
+        "value": (_set(kappa, (1, 2), fill), {kappa: 1}),
+        "error": (_set(FF.fit_var("sg", "fixed", "log_mu", "err"), (2, 3), fill),
+                  {FF.fit_var("sg", "fixed", "log_mu", "err"): 1}),
+        "covariance": (_set(FF.cov_var("de", "fixed"), (1, 1, 0, 2), fill), {FF.cov_var("de", "fixed"): 1}),
+        "mcmc": (_set(FF.fit_var("sg", "free", "log_lambda", "mcmc_p84"), (1, 2), fill),
+                 {FF.fit_var("sg", "free", "log_lambda", "mcmc_p84"): 1}),
+        "mcmc not run": (_set(FF.quantity_var("de", "fixed", "mcmc_converged"), (1, 2), -1),
+                         {FF.quantity_var("de", "fixed", "mcmc_converged"): 1}),
+        "stored nan": (_set(FF.quantity_var("de", "free", "chi2"), (0, 0), np.nan),
+                       {"<stored non-finite values>": 1}),
+        "attribute": (lambda f: f.attrs.__setitem__("fit_seconds", np.nan), {"attribute fit_seconds": 1}),
+    }
+    for name, (edit, expected) in cases.items():
+        bad = FF.FitFile.open(_corrupt(out, tmp_path / f"{name}.h5", edit))
+        assert FF.missing_values(bad) == expected, name
+    # not computed, so not missing: MCMC of a bin not selected, anything of an unfitted bin
+    assert np.isnan(ff.param("de", "free", "kappa", "mcmc_median")[2, 0]) and np.isnan(ff.param("de", "free", "kappa")[0, 0])
+
+
+def test_extreme_study_counts_missing_values(fitted, tmp_path):
+    from scatterlib.studies.extremes import fit_summary
+
+    out, _ = fitted
+    assert fit_summary(out)["fit_nonfinite_values"] == 0
+    bad = _corrupt(out, tmp_path / "bad.h5", _set(FF.fit_var("de", "free", "kappa"), (1, 2), FF.FILL_VALUE))
+    assert fit_summary(str(bad))["fit_nonfinite_values"] == 1
 
 
 def test_layout_rejects_unknown_names():
@@ -261,8 +320,7 @@ def test_real_pencil_de_vs_sg(tmp_path):
     sim = tmp_path / "pencil.h5"
     rc = main(["simulate", "--scene", "pencil", "--g", "0.9", "--albedo", "0.5", "--photons", "3e5",
                "--seed", "3", "-o", str(sim), "--quiet"])
-    if rc != 0:
-        pytest.skip("tracer not available")
+    assert rc == 0, "simulate failed"  # a broken tracer fails this test, it does not skip it
     out = tmp_path / "fits.h5"
     assert main(["fit", str(sim), "-o", str(out), "--mcmc", "none", "--variants", "fixed", "-q"]) == 0
     ff = FF.FitFile.open(out)
@@ -271,7 +329,85 @@ def test_real_pencil_de_vs_sg(tmp_path):
     near = (r2 <= 1.0) & ok
     a, b = (ff.quantity(m, "fixed", "chi2_red") for m in ("sg", "de"))
     assert near.sum() > 50 and np.all(np.isfinite(a[ok])) and np.all(np.isfinite(b[ok]))
-    frac = float(np.mean(b[near] < a[near]))
     print(f"\nreal pencil 3e5 photons: DE beats SG in {np.sum(b[near] < a[near])}/{near.sum()} bins with r <= 1 mfp "
           f"(median chi2_red SG {np.median(a[near]):.2f}, DE {np.median(b[near]):.2f})")
-    assert 0.0 <= frac <= 1.0
+    # What the numbers must satisfy whoever wins: the stored chi2_red is chi2 / dof, and no
+    # model fits real data better than its noise. For a correct model chi2_red has sd
+    # sqrt(2 / dof) (dof >= 100 here: 0.14 at most); the median over the > 50 near bins has
+    # sd < 0.14 * 1.25 / sqrt(50) = 0.025, so a median below 0.85 (6 sd) is a bug in the
+    # weights or the chi^2 (false alarm < 1e-8), not chance.
+    for m, chi2r in (("sg", a), ("de", b)):
+        chi2, dof = ff.quantity(m, "fixed", "chi2"), ff.quantity(m, "fixed", "dof")
+        np.testing.assert_allclose(chi2r[ok], chi2[ok] / dof[ok], rtol=1e-12)
+        assert np.all(dof[near] >= 100), m
+        assert np.median(chi2r[near]) > 0.85, (m, np.median(chi2r[near]))
+
+
+def _children(pid):
+    """Process ids of the children of ``pid`` (Linux /proc)."""
+    import glob
+
+    kids = []
+    for path in glob.glob(f"/proc/{pid}/task/*/children"):
+        with open(path) as fh:
+            kids += [int(k) for k in fh.read().split()]
+    return kids
+
+
+def _own_group_with_ctrl_c():
+    """In the child before exec: its own process group (to signal it as a terminal would), and
+    SIGINT at its default, so that Python installs its KeyboardInterrupt handler even when
+    this test runs in the background (where a shell starts it with SIGINT ignored)."""
+    import signal
+
+    os.setsid()
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
+def _alive(pid):
+    try:
+        with open(f"/proc/{pid}/stat") as fh:
+            return fh.read().split(")")[-1].split()[0] != "Z"  # a zombie has exited
+    except FileNotFoundError:
+        return False
+
+
+@pytest.mark.parametrize("sig,to_group", [("SIGINT", True), ("SIGTERM", False), ("SIGTERM", True)],
+                         ids=["ctrl-c", "sigterm-parent", "sigterm-group"])
+def test_interrupted_fit_with_workers(fake, tmp_path, sig, to_group):
+    """Ctrl-C (SIGINT to the whole process group) or SIGTERM (to the parent, as a scheduler
+    stops a job, or to the group) while 2 worker processes run emcee: exactly one line on
+    stderr, exit 130, no output or temporary file, and no worker left running."""
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    _, path, _ = fake
+    out = tmp_path / "fits.h5"
+    # chains that never converge: the workers are busy until stopped
+    proc = subprocess.Popen([sys.executable, "-m", "scatterlib", "fit", path, "-o", str(out), "--jobs", "2",
+                             "--mcmc", "all", "--mcmc-max-steps", "10000000", "--mcmc-ntau", "1e9", "-q"],
+                            stderr=subprocess.PIPE, text=True, preexec_fn=_own_group_with_ctrl_c)
+    try:
+        deadline = time.monotonic() + 120
+        while len(_children(proc.pid)) < 2:
+            assert proc.poll() is None, proc.stderr.read()
+            assert time.monotonic() < deadline, "the workers did not start"
+            time.sleep(0.2)
+        workers = _children(proc.pid)
+        time.sleep(2.0)  # the workers are inside their chains
+        if to_group:
+            os.killpg(proc.pid, getattr(signal, sig))
+        else:
+            proc.send_signal(getattr(signal, sig))
+        err = proc.communicate(timeout=60)[1]
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait()
+    assert err.splitlines() == ["scatterlib: interrupted; no output was written"], err
+    assert proc.returncode == 130
+    assert os.listdir(tmp_path) == []
+    time.sleep(0.5)
+    assert not any(_alive(w) for w in workers), workers

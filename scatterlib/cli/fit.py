@@ -39,10 +39,12 @@ def _pair(text):
 # FitSettings field -> the option that sets it (library errors name fields, not options)
 OPTION_OF_SETTING = {
     "models": "--models", "variants": "--variants", "n_sub": "--subsamples", "zero_bins": "--zero-bins",
-    "residuals": "--residuals", "min_nonzero": "--min-nonzero", "min_snr": "--min-snr", "mcmc": "--mcmc",
+    "residuals": "--residuals", "weights": "--weights", "min_nonzero": "--min-nonzero", "min_snr": "--min-snr",
+    "mcmc": "--mcmc",
     "mcmc_stride": "--mcmc-stride", "mcmc_bins": "--mcmc-bin", "mcmc_variants": "--mcmc-variants",
     "mcmc_settings.n_tau": "--mcmc-ntau", "mcmc_settings.max_steps": "--mcmc-max-steps",
-    "mcmc_settings.n_walkers": "--mcmc-walkers", "seed": "--seed", "jobs": "--jobs",
+    "mcmc_settings.n_walkers": "--mcmc-walkers", "mcmc_settings.prior": "--mcmc-prior", "seed": "--seed",
+    "jobs": "--jobs",
 }
 
 
@@ -60,6 +62,9 @@ def register(subparsers):
                    help="zero-count bins: sigma floor of one count (default) or excluded")
     p.add_argument("--residuals", choices=("linear", "log"), default="linear",
                    help="least-squares residual space (default linear, sigma-weighted)")
+    p.add_argument("--weights", choices=("model", "data"), default="model",
+                   help="least-squares weights: model-based variances, re-weighted until settled (default), "
+                        "or each bin's own error (biased for sharp lobes)")
     p.add_argument("--min-nonzero", type=int, default=10, metavar="N",
                    help="fit a bin only if at least N angular bins have counts (default 10)")
     p.add_argument("--min-snr", type=float, default=5.0, help="... and its total S/N is at least this (default 5)")
@@ -74,6 +79,8 @@ def register(subparsers):
     p.add_argument("--mcmc-ntau", type=float, default=50.0, help="chain length in autocorrelation times (default 50)")
     p.add_argument("--mcmc-max-steps", type=int, default=5000, help="step budget per chain (default 5000)")
     p.add_argument("--mcmc-walkers", type=int, default=0, help="walkers (default 2 x parameters + 4, >= 8)")
+    p.add_argument("--mcmc-prior", choices=("jeffreys", "flat"), default="jeffreys",
+                   help="MCMC prior inside the parameter bounds: Jeffreys (default) or flat in the fitted parameters")
     p.add_argument("--seed", type=int, default=0, help="base seed of the MCMC (default 0)")
     p.add_argument("--jobs", type=int, default=os.cpu_count() or 1, help="worker processes (default: all cores)")
     p.add_argument("-q", "--quiet", action="store_true", help="no progress on stderr")
@@ -81,7 +88,10 @@ def register(subparsers):
 
 
 def run(args) -> int:
+    from scatterlib.cli import unwind_on_sigterm
     from scatterlib.lobes.pipeline import SettingsError
+
+    unwind_on_sigterm()  # SIGTERM unwinds like Ctrl-C: the workers are stopped, nothing is written
 
     try:
         return _run(args)
@@ -104,11 +114,12 @@ def _run(args) -> int:
         raise ScatterlibError(f"output folder does not exist: {out_dir}")
     settings = P.FitSettings(
         models=args.models, variants=args.variants, n_sub=args.subsamples, zero_bins=args.zero_bins,
-        residuals=args.residuals, min_nonzero=args.min_nonzero, min_snr=args.min_snr, mcmc=args.mcmc,
+        residuals=args.residuals, weights=args.weights, min_nonzero=args.min_nonzero, min_snr=args.min_snr,
+        mcmc=args.mcmc,
         mcmc_stride=args.mcmc_stride, mcmc_bins=tuple(args.mcmc_bin),
         mcmc_variants=tuple(v for v in args.mcmc_variants if v in args.variants),
         mcmc_settings=MC.McmcSettings(n_walkers=args.mcmc_walkers, n_tau=args.mcmc_ntau,
-                                      max_steps=args.mcmc_max_steps),
+                                      max_steps=args.mcmc_max_steps, prior=args.mcmc_prior),
         seed=args.seed, jobs=args.jobs,
     )
     settings.validate()

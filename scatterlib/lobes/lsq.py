@@ -169,7 +169,7 @@ def fit(
     """Least-squares fit of one bin. ``theta_p`` is the fixed axis (fixed variant).
 
     ``weights="model"`` (default): iteratively re-weighted least squares with the
-    model-based variances of :func:`scatterlib.lobes.data.model_variance`, starting from a
+    model-based variances of :mod:`scatterlib.lobes.variance`, starting from a
     fit with the file's errors and re-weighting at the current parameters until no
     parameter moves by more than ``IRLS_TOL`` of its error (at most ``IRLS_MAX_ITER``
     re-weightings; flag ``lsq_failed`` if that is not enough). ``weights="data"``: the

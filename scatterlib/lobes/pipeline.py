@@ -122,6 +122,7 @@ class FitSettings:
     n_sub: int = 3
     zero_bins: str = "floor"
     residuals: str = "linear"
+    weights: str = "model"
     min_nonzero: int = 10
     min_snr: float = 5.0
     max_nfev: int = 200
@@ -146,6 +147,8 @@ class FitSettings:
             raise SettingsError("zero_bins", f"must be one of {', '.join(ZERO_POLICIES)}")
         if self.residuals not in lsq.RESIDUAL_SPACES:
             raise SettingsError("residuals", f"must be one of {', '.join(lsq.RESIDUAL_SPACES)}")
+        if self.weights not in lsq.WEIGHTS:
+            raise SettingsError("weights", f"must be one of {', '.join(lsq.WEIGHTS)}")
         if not 1 <= self.n_sub <= 12:
             raise SettingsError("n_sub", "must be between 1 and 12")
         if self.mcmc not in ("default", "all", "none", "list"):
@@ -162,6 +165,8 @@ class FitSettings:
             raise SettingsError("mcmc_settings.n_tau", "must be > 0")
         if ms.chunk < 10:
             raise SettingsError("mcmc_settings.chunk", "must be >= 10")
+        if ms.prior not in MC.PRIORS:
+            raise SettingsError("mcmc_settings.prior", f"must be one of {', '.join(MC.PRIORS)}")
         if ms.max_steps < ms.chunk:
             raise SettingsError("mcmc_settings.max_steps", f"must be >= the chunk ({ms.chunk})")
 
@@ -178,8 +183,13 @@ class FitSettings:
             ScatterlibError: the dictionary does not describe fit settings.
         """
         d = dict(d)
+        # files written before these settings existed were fitted with the file's errors as
+        # weights and sampled with flat priors
+        d.setdefault("weights", "data")
+        ms_d = dict(d.pop("mcmc_settings", {}))
+        ms_d.setdefault("prior", "flat")
         try:
-            ms = MC.McmcSettings(**d.pop("mcmc_settings", {}))
+            ms = MC.McmcSettings(**ms_d)
             for f in fields(cls):
                 if f.name in d and isinstance(d[f.name], list):
                     d[f.name] = tuple(tuple(v) if isinstance(v, list) else v for v in d[f.name])
@@ -260,6 +270,17 @@ def _init_worker(theta_edges, phi_edges, settings):
     kernels.warm_up()
 
 
+def _init_worker_process(theta_edges, phi_edges, settings):
+    """:func:`_init_worker` in a worker process, which leaves interrupts to its parent: Ctrl-C
+    (SIGINT, sent to the whole process group) is ignored, SIGTERM kills it (the parent's
+    handler, inherited through fork, would raise KeyboardInterrupt here and print a traceback)."""
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    _init_worker(theta_edges, phi_edges, settings)
+
+
 def start_estimates(data, grid: AngularGrid, models, irradiance=None) -> dict:
     """model -> :class:`StartEstimate` for each model in ``models``."""
     starts = {}
@@ -294,12 +315,12 @@ def fit_model(model, start: StartEstimate, data, grid, settings: FitSettings, mc
         spec = F.ModelSpec(model, variant)
         if variant == "fixed":
             r = lsq.fit(spec, data, grid, start.x, theta_p=start.theta_p, residuals=settings.residuals,
-                        max_nfev=settings.max_nfev)
+                        max_nfev=settings.max_nfev, weights=settings.weights)
             fixed = r
         else:
             xs = fixed.x if fixed is not None and not fixed.status & FL.LSQ_FAILED else start.x
             r = lsq.fit(spec, data, grid, np.append(xs, start.theta_p), residuals=settings.residuals,
-                        max_nfev=settings.max_nfev)
+                        max_nfev=settings.max_nfev, weights=settings.weights)
         mc = None
         if mcmc_at is not None and variant in settings.mcmc_variants:
             seed = mcmc_seed(settings, *mcmc_at, spec)
@@ -553,19 +574,48 @@ def _bin_tasks(sim: SimData, sel):
     return tasks
 
 
+def _stop_pool(ex: ProcessPoolExecutor) -> None:
+    """Stop a process pool now: drop the queued tasks and terminate the running workers."""
+    procs = list((getattr(ex, "_processes", None) or {}).values())  # shutdown() forgets them
+    ex.shutdown(wait=False, cancel_futures=True)
+    for proc in procs:
+        proc.terminate()
+    for proc in procs:
+        proc.join(5)
+    ex.shutdown(wait=True)
+
+
 def _run_tasks(sim: SimData, settings: FitSettings, tasks, report) -> list:
-    """:func:`fit_bin` of every task, serially or in ``settings.jobs`` worker processes."""
+    """:func:`fit_bin` of every task, serially or in ``settings.jobs`` worker processes.
+
+    An interrupt (KeyboardInterrupt, or SIGTERM where the command turned it into one) or any
+    error in the parent terminates the workers at once and propagates; the workers ignore
+    Ctrl-C themselves, so they print nothing.
+
+    Raises:
+        ScatterlibError: a worker process died (killed from outside).
+    """
+    from concurrent.futures.process import BrokenProcessPool
+
     results = []
     step = max(1, len(tasks) // 10)
     if settings.jobs > 1:
         method = "fork" if "fork" in mp.get_all_start_methods() else "spawn"
         ctx = mp.get_context(method)
-        with ProcessPoolExecutor(settings.jobs, mp_context=ctx, initializer=_init_worker,
-                                 initargs=(sim.theta_edges, sim.phi_edges, settings)) as ex:
+        ex = ProcessPoolExecutor(settings.jobs, mp_context=ctx, initializer=_init_worker_process,
+                                 initargs=(sim.theta_edges, sim.phi_edges, settings))
+        try:
             for n, res in enumerate(ex.map(fit_bin, tasks, chunksize=1), 1):
                 results.append(res)
                 if n % step == 0:
                     report(n)
+        except BrokenProcessPool:
+            _stop_pool(ex)
+            raise ScatterlibError("a fit worker process died (killed from outside?)") from None
+        except BaseException:
+            _stop_pool(ex)
+            raise
+        ex.shutdown(wait=True)
     else:
         _init_worker(sim.theta_edges, sim.phi_edges, settings)
         for n, task in enumerate(tasks, 1):
@@ -594,5 +644,6 @@ def fit_all(sim: SimData, settings: FitSettings, extra_mcmc=(), progress=True) -
 
     results = _run_tasks(sim, settings, tasks, report)
     elapsed = time.perf_counter() - t0
+    mcmc_cpu = sum(f.mcmc.seconds for r in results for f in r.fits.values() if f.mcmc is not None)
     bins, starts, fits = assemble(results, (nr, nz), settings)
-    return FitMaps(sim, settings, bins, starts, fits, sel, {"fit_seconds": elapsed})
+    return FitMaps(sim, settings, bins, starts, fits, sel, {"fit_seconds": elapsed, "mcmc_cpu_seconds": mcmc_cpu})
