@@ -30,14 +30,22 @@ fit:
     - {g: 0.9, albedo: 0.5}
   mcmc_args: ["--mcmc", "list", "--mcmc-bin", "2,7", "--mcmc-variants", "fixed"]
 
-# Issue 7 studies, reduced: two photon counts, implicit weighting only; the extreme grid's
-# corners. Both backends, so the OpenCL path runs in CI too.
+# The studies, reduced: the convergence table at one small photon count, implicit weighting
+# only, two repeats (too few to resolve a ranking, enough for a spread), a law over half a
+# decade (20 timed runs);
+# the extreme grid's corners. Both backends, so the OpenCL path runs in CI too.
 convergence:
-  photons: [10_000, 30_000]
+  photons: 10_000
+  repeats: 2
   weightings: [implicit]
-  lobes:
-    photons: [20_000, 80_000]
-    bins: ["0,5", "4,12"]
+  law:
+    photons: [3_000, 10_000]
+    repeats: 2
+
+# Bins of the coarser CI grid above.
+lobe_errors:
+  photons: [20_000, 80_000]
+  bins: ["0,5", "4,12"]
 
 extremes:
   g: [-0.999, 0.999]

@@ -1,8 +1,10 @@
-"""Henyey-Greenstein phase function: pdf beside its sampler (physics.md section 2).
+"""Henyey-Greenstein phase function: pdf beside its sampler.
 
 ``mu`` is the cosine between incoming and outgoing propagation directions. The sampler is
-the cancellation-free inversion of physics.md: it returns 1 - mu and 1 + mu directly, so
-1 - mu keeps full relative precision at g = 0.999 and no g = 0 branch is needed.
+the cancellation-free inversion of docs/physics.md, "Henyey-Greenstein phase function": it
+returns 1 - mu and 1 + mu directly, so 1 - mu keeps full relative precision at g = 0.999 and
+no g = 0 branch is needed. :func:`hg_sample` and :func:`hg_cos_sin` have OpenCL twins of the
+same names in ``scatterlib/kernels/transport.cl`` (:mod:`scatterlib.mirror`).
 """
 
 from __future__ import annotations
@@ -13,10 +15,13 @@ import numpy as np
 from numba import njit, vectorize
 
 
+@vectorize(["float64(float64, float64)"], cache=True)
 def hg_pdf(mu, g):
-    """p(mu) per steradian: (1 - g^2) / (4 pi (1 + g^2 - 2 g mu)^1.5); integrates to 1 over 4 pi."""
-    mu = np.asarray(mu, dtype=float)
-    return (1.0 - g * g) / (4.0 * math.pi * (1.0 + g * g - 2.0 * g * mu) ** 1.5)
+    """p(mu) per steradian: (1 - g^2) / (4 pi (1 + g^2 - 2 g mu)^1.5); integrates to 1 over 4 pi.
+
+    A numpy ufunc that numba kernels call directly (the renderer's MIS weights use it)."""
+    q = 1.0 + g * g - 2.0 * g * mu
+    return (1.0 - g * g) / (4.0 * math.pi * q * math.sqrt(q))
 
 
 def hg_cdf(mu, g):

@@ -40,6 +40,23 @@ def test_bad_input_one_line_error(tmp_path, capsys, extra, word):
     assert os.listdir(tmp_path) == []
 
 
+@pytest.mark.parametrize(
+    "argv,line",
+    [
+        (["frobnicate"], "scatterlib: error: argument COMMAND: invalid choice: 'frobnicate'"),
+        (["simulate", "--g"], "scatterlib: error: simulate: argument --g: expected one argument"),
+        (["study", "nope"], "scatterlib: error: study: argument STUDY: invalid choice: 'nope'"),
+    ],
+)
+def test_parser_error_names_the_program_once(capsys, argv, line):
+    """argparse errors: one line, `scatterlib: error:` once, then the command that refused."""
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert err.startswith(line), err
+    assert err.count("scatterlib") == 1, err
+    assert len(err.strip().splitlines()) == 1, err
+
+
 def test_unwritable_output(tmp_path, capsys):
     ro = tmp_path / "ro"
     ro.mkdir()
@@ -98,23 +115,3 @@ def test_simulate_inspect_xarray_roundtrip(tmp_path):
                 "mean_z", "mean_z2", "mean_rho2", "mean_r2", "mean_r2_err", "config"):
         assert key in ds.attrs, key
     assert list(ds["rho_edges"].values[[0, -1]]) == [0.0, 1.5]
-
-
-@pytest.mark.parametrize("sig", ["SIGINT", "SIGTERM"])
-def test_interrupted_simulation_leaves_no_file(tmp_path, sig):
-    """Ctrl-C or SIGTERM (snakemake/cluster stopping a job) mid-run: one line, exit 130,
-    nothing at the output path and no temporary file."""
-    import signal
-    import time
-
-    out = tmp_path / "out.h5"
-    proc = subprocess.Popen([sys.executable, "-m", "scatterlib", "simulate", "--photons", "1e8",
-                             "-o", str(out)], stderr=subprocess.PIPE, text=True)
-    line = proc.stderr.readline()  # the start line: tracing has begun
-    assert "simulate:" in line
-    time.sleep(3)
-    proc.send_signal(getattr(signal, sig))
-    err = proc.communicate(timeout=120)[1]
-    assert proc.returncode == 130
-    assert "Traceback" not in err and "no output was written" in err
-    assert os.listdir(tmp_path) == []

@@ -7,7 +7,7 @@ description: >
 type: object
 additionalProperties: false
 required: [outdir, backend, seed, pencil, point, simulate, fit, validate, summarize, convergence,
-  extremes, resources]
+  lobe_errors, extremes, resources]
 
 $defs:
   problem:
@@ -181,15 +181,14 @@ properties:
       args:
         $ref: "#/$defs/extra_args"
   convergence:
-    description: error-against-time study and lobe-parameter uncertainty against photons.
+    description: error-against-time study.
     type: object
     additionalProperties: false
-    required: [enabled, point, pencil, photons, backends, estimators, weightings, lobes]
+    required: [enabled, point, pencil, backends, estimators, weightings, photons, repeats, law]
     properties:
       enabled: {type: boolean}
       point: {$ref: "#/$defs/problem"}
       pencil: {$ref: "#/$defs/problem"}
-      photons: {$ref: "#/$defs/photon_list"}
       backends:
         type: array
         minItems: 1
@@ -205,19 +204,52 @@ properties:
         minItems: 1
         uniqueItems: true
         items: {enum: [implicit, analog]}
-      lobes:
+      photons:
+        description: photons of every run of the figure-of-merit table.
+        type: integer
+        minimum: 1
+      repeats:
+        description: repeats of every run of the table (independent random streams); two or
+          more, so that every FOM has a spread.
+        type: integer
+        minimum: 2
+      law:
+        description: methods traced at several photon counts (error against time).
         type: object
         additionalProperties: false
-        required: [g, albedo, photons, bins]
+        required: [methods, photons, repeats]
         properties:
-          g: {type: number, exclusiveMinimum: -1, exclusiveMaximum: 1}
-          albedo: {type: number, minimum: 0, maximum: 1}
-          photons: {$ref: "#/$defs/photon_list"}
-          bins:
-            description: bins as "rho_index,z_index".
+          methods:
             type: array
-            minItems: 1
-            items: {type: string, pattern: "^[0-9]+,[0-9]+$"}
+            uniqueItems: true
+            items:
+              type: object
+              additionalProperties: false
+              required: [backend, estimator, weighting]
+              properties:
+                backend: {enum: [numba, opencl]}
+                estimator: {enum: [collision, track-length]}
+                weighting: {enum: [implicit, analog]}
+          photons:
+            allOf:
+              - {$ref: "#/$defs/photon_list"}
+              - {minItems: 2, uniqueItems: true}
+          repeats: {type: integer, minimum: 2}
+  lobe_errors:
+    description: lobe-parameter uncertainty against photons at one pencil point.
+    type: object
+    additionalProperties: false
+    required: [enabled, g, albedo, photons, bins]
+    properties:
+      enabled: {type: boolean}
+      g: {type: number, exclusiveMinimum: -1, exclusiveMaximum: 1}
+      albedo: {type: number, minimum: 0, maximum: 1}
+      photons: {$ref: "#/$defs/photon_list"}
+      bins:
+        description: bins as "rho_index,z_index" of the pencil grid.
+        type: array
+        minItems: 1
+        items: {type: string, pattern: "^[0-9]+,[0-9]+$"}
   extremes:
     description: extreme-case suite (g near +-1, albedo 0 ... 1).
     type: object
@@ -249,7 +281,8 @@ properties:
     description: threads, memory and wall time per rule (used locally and by SLURM).
     type: object
     additionalProperties: false
-    required: [simulate, merge, inspect, fit, validate, summarize, convergence]
+    required: [simulate, merge, inspect, fit, validate, summarize, convergence,
+      lobe_error_simulate, lobe_error_fit, extremes_simulate, extremes_fit, study]
     properties:
       simulate:
         $ref: "#/$defs/resource"
@@ -264,4 +297,16 @@ properties:
       summarize:
         $ref: "#/$defs/resource"
       convergence:
+        description: the timed runs of the convergence study.
+        $ref: "#/$defs/resource"
+      lobe_error_simulate:
+        $ref: "#/$defs/resource"
+      lobe_error_fit:
+        $ref: "#/$defs/resource"
+      extremes_simulate:
+        $ref: "#/$defs/resource"
+      extremes_fit:
+        $ref: "#/$defs/resource"
+      study:
+        description: the `scatterlib study` summaries of the three studies.
         $ref: "#/$defs/resource"
