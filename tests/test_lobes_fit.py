@@ -4,20 +4,19 @@ Statistical tolerances (fixed seeds, so each test is deterministic; the
 false-alarm rates say how often a *correct* implementation would fail for a
 random seed):
 
-* Pulls (x_fit - x_true)/sigma_lsq over N = 60 independent draws per case:
-  |mean| < 0.5 for broad lobes at 1e6 peak counts (the mean of 60 unit normals
-  has sd 0.13: a 3.9 sigma bound, false alarm < 1e-4 per parameter) and
-  |mean| < 0.8 for sharp lobes at 1e6 peak counts. The looser bound is a
-  *known bias*, not noise: weights from the data's own errors (Neyman chi^2)
-  pull sharp-lobe parameters by ~1 sigma at 1e4-1e5 peak counts and ~0.5
-  sigma at 1e6 (table in docs/lobes.md); this test pins it below 0.8 sigma and 0.7 < sd < 1.35 (sd of the sample sd
-  is 0.09; the band is 3.3 sigma each side plus a 5 % allowance for the bias
-  of batch-mean errors at ~1e4 peak counts; false alarm < 1e-3). With ~20
-  parameter checks the suite's false-alarm rate is < 2 %.
-* Coverage of the emcee 68 % intervals over N = 60 draws per model: the
-  number of draws containing the truth is Binomial(60, 0.683) for a correct
-  sampler (mean 41, sd 3.6); we accept 30..52 (3.0 sd each side, two-sided
-  false alarm 0.3 % per parameter, < 2 % for the five parameters together).
+* Pulls (x_fit - x_true)/sigma_lsq over N = 60 independent draws per case at
+  1e6 peak counts, model-based weights: |mean| < 0.5 for sharp and broad lobes
+  (the mean of 60 unit normals has sd 0.13: a 3.9 sigma bound, false alarm
+  < 1e-4 per parameter for an unbiased fit; the remaining bias measured by
+  benchmarks/bench_pulls.py with 150 draws is <= 0.16 sigma, which leaves 2.6
+  sd, false alarm < 5e-3 per parameter) and 0.7 < sd < 1.35 (sd of the
+  sample sd is 0.09; the band is 3.3 sigma each side plus a 5 % allowance for
+  the bias of batch-mean errors; false alarm < 1e-3). With ~20 parameter
+  checks the suite's false-alarm rate is < 5 %. Before the model-based
+  weights sharp lobes needed |mean| < 0.8 (Neyman bias, docs/lobes.md).
+* emcee against least squares in the Gaussian regime: posterior half-widths
+  equal the LSQ errors (bound derived in the test's docstring; false alarm
+  < 3e-3 for the five parameters).
 """
 
 import numpy as np
@@ -61,7 +60,7 @@ def test_lsq_pulls(case):
     model, variant, x, tp, kind = case
     spec = F.ModelSpec(model, variant)
     rng = np.random.default_rng(1000 + PULL_CASES.index(case))
-    peak, bias_tol = 1e6, (0.8 if kind == "sharp" else 0.5)
+    peak, bias_tol = 1e6, 0.5
     pulls, chi2r = [], []
     for _ in range(60):
         data, r = _fit_synthetic(spec, x, tp, rng, peak_counts=peak)
@@ -74,7 +73,9 @@ def test_lsq_pulls(case):
     assert np.all(np.abs(pulls.mean(axis=0)) < bias_tol), pulls.mean(axis=0)
     sd = pulls.std(axis=0, ddof=1)
     assert np.all((sd > 0.7) & (sd < 1.35)), sd
-    # the correct model fits: reduced chi^2 near 1 (bins with counts, file errors)
+    # the correct model fits: reduced chi^2 near 1 (bins with counts, Pearson's with the model
+    # variances; 150-320 bins with counts, so one chi2_red has sd <= 0.12 and the median of 60
+    # <= 0.02: the band is >= 10 sd from 1 on each side, it catches wrong weights, not noise)
     assert 0.8 < np.median(chi2r) < 1.25
 
 
@@ -100,31 +101,43 @@ def test_starting_estimates_start_close():
 COVER_GRID = D.AngularGrid.uniform(12, 12, 2)
 
 
-@pytest.mark.slow
 @pytest.mark.parametrize(
     "model,x", [("sg", [np.log(10.0), np.log(8.0)]), ("de", [np.log(10.0), 4.0, 0.7])], ids=["sg", "de"]
 )
-def test_mcmc_coverage(model, x):
+def test_mcmc_half_widths_match_lsq_errors(model, x):
+    """In the Gaussian regime (known Gaussian errors, 1e5 peak counts: the likelihood is
+    quadratic over the posterior and the Jeffreys prior is flat across it) the posterior's
+    half-width (p84 - p16)/2 equals the least-squares error sqrt(C_ii).
+
+    Bound: a chain of N_eff >= 48 walkers (50 tau per walker, 2 tau discarded) gives a
+    half-width with sd 0.96/sqrt(N_eff) of the true one (sample quantiles of a normal, the
+    two quantiles' correlation 0.19): <= 0.055 for the 8-10 walkers here. The mean ratio
+    over 12 draws has sd <= 0.016 (0.023 if tau was underestimated 2x); we accept
+    |mean - 1| < 0.08 (5 sd, 3.5 at the pessimistic sd: false alarm < 5e-4 per parameter,
+    < 3e-3 for the five) and every single ratio within 0.7-1.3 (5.5 sd each). A 20 %
+    error-bar bias fails the mean by 2.5x its bound.
+    """
     spec = F.ModelSpec(model, "fixed")
     tp = 0.5
     rng = np.random.default_rng(77 if model == "sg" else 78)
     Lt = S.true_radiance(spec, x, COVER_GRID, tp)
-    inside = np.zeros(len(x), int)
     settings = mcmc.McmcSettings(n_tau=50)
-    n = 60
-    for k in range(n):
-        L, sig = S.gaussian_noise(Lt, COVER_GRID, rng, peak_counts=2e3)
+    ratios = []
+    for k in range(12):
+        L, sig = S.gaussian_noise(Lt, COVER_GRID, rng, peak_counts=1e5)
         data = D.fold_known_sigma(L, sig, COVER_GRID)
         xt = np.array(x)
         xt[0] -= np.log(data.scale)
-        x0 = xt + 0.05 * rng.standard_normal(xt.size)
-        r = lsq.fit(spec, data, COVER_GRID, x0, theta_p=tp)
+        r = lsq.fit(spec, data, COVER_GRID, xt, theta_p=tp)
+        assert r.status == 0, FL.describe(r.status)
         res = mcmc.run(spec, data, COVER_GRID, r, seed=[5, k], settings=settings)
         assert res.converged and res.status == 0
         assert 0.15 < res.acceptance < 0.8
         assert res.steps >= 50 * np.max(res.tau)
-        inside += (res.p16 <= xt) & (xt <= res.p84)
-    assert np.all((inside >= 30) & (inside <= 52)), inside
+        ratios.append(0.5 * (res.p84 - res.p16) / r.err)
+    ratios = np.array(ratios)
+    assert np.all(np.abs(ratios.mean(axis=0) - 1) < 0.08), ratios.mean(axis=0)
+    assert np.all((ratios > 0.7) & (ratios < 1.3)), ratios
 
 
 STIFF = [
