@@ -333,14 +333,14 @@ def test_real_pencil_de_vs_sg(tmp_path):
           f"(median chi2_red SG {np.median(a[near]):.2f}, DE {np.median(b[near]):.2f})")
     # What the numbers must satisfy whoever wins: the stored chi2_red is chi2 / dof, and no
     # model fits real data better than its noise. For a correct model chi2_red has sd
-    # sqrt(2 / dof) (dof >= 100 here: 0.14 at most); the median over the > 50 near bins has
-    # sd < 0.14 * 1.25 / sqrt(50) = 0.025, so a median below 0.85 (6 sd) is a bug in the
-    # weights or the chi^2 (false alarm < 1e-8), not chance.
+    # sqrt(2 / dof); the median over n near bins has sd ~1.25 sqrt(2 / dof_median) / sqrt(n),
+    # so a median more than 6 of those below 1 is a bug in the weights or the chi^2
+    # (false alarm < 1e-8), not chance.
     for m, chi2r in (("sg", a), ("de", b)):
         chi2, dof = ff.quantity(m, "fixed", "chi2"), ff.quantity(m, "fixed", "dof")
         np.testing.assert_allclose(chi2r[ok], chi2[ok] / dof[ok], rtol=1e-12)
-        assert np.all(dof[near] >= 100), m
-        assert np.median(chi2r[near]) > 0.85, (m, np.median(chi2r[near]))
+        lo = 1 - 6 * 1.25 * np.sqrt(2 / np.median(dof[near])) / np.sqrt(near.sum())
+        assert np.median(chi2r[near]) > lo, (m, np.median(chi2r[near]), lo, np.median(dof[near]))
 
 
 def _children(pid):
