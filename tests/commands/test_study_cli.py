@@ -216,7 +216,11 @@ def test_extremes_row_flags_albedo_one():
 def test_lobe_errors_shrink_with_photons(tmp_path):
     """LSQ errors of the lobe parameters in two bins fall roughly as N^-1/2: 16x the photons
     must shrink every error by a factor within [2, 8] (4 expected; loose because each error is
-    itself a noisy estimate and the fit's weights come from the data)."""
+    itself a noisy estimate). The fits take all scattered light (`--light total`): fitted to the
+    multiply scattered light alone, SG's log_mu error in bin (0, 1) fell 19x (0.143 -> 0.0075)
+    for 16x the photons, the 2e4-photon fit of a model that does not describe that light near
+    the axis being outside the Gaussian regime (the other 9 ratios 3.5-7.8); that is a finding
+    about the model, reported with the study, not a check of the study's mechanics."""
     grid = {"rho_max": 1.0, "n_rho": 2, "z_min": 0.0, "z_max": 2.0, "n_z": 2,
             "n_theta": 18, "n_phi": 12}
     fits = []
@@ -225,7 +229,7 @@ def test_lobe_errors_shrink_with_photons(tmp_path):
                                                            photons=n, seed=66, grid=grid))
         fit = tmp_path / f"f{n}.h5"
         assert main(["fit", str(sim), "-o", str(fit), "--mcmc", "none", "--variants", "fixed",
-                     "--jobs", "1", "-q"]) == 0
+                     "--light", "total", "--jobs", "1", "-q"]) == 0
         fits.append(str(fit))
     out = tmp_path / "le"
     assert main(["study", "lobe-errors", *fits, "--bin", "0,1", "--bin", "1,1",
