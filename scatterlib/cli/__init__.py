@@ -112,14 +112,19 @@ def main(argv: list[str] | None = None) -> int:
         with exit_on_interrupt():          # nothing is written while the command is parsed
             args = build_parser().parse_args(argv)
         status = args.func(args)
-    except ScatterlibError as exc:
-        print(f"scatterlib: error: {exc}", file=sys.stderr)
-        return 2
-    except KeyboardInterrupt:
-        _pending = False  # first, before any call: no re-raise from here on
-        _disarm()
-        print("scatterlib: interrupted; no output was written", file=sys.stderr)
-        return 130
+    except BaseException as exc:
+        # A signal arrived (_pending) or Ctrl-C reached us: whatever surfaced is the interrupt.
+        # (C code that calls back into Python, such as h5py's iteration over dimension scales,
+        # can turn the handler's KeyboardInterrupt into a SystemError or an error of its own.)
+        if _pending or isinstance(exc, KeyboardInterrupt):
+            _pending = False  # first, before any call: no re-raise from here on
+            _disarm()
+            print("scatterlib: interrupted; no output was written", file=sys.stderr)
+            return 130
+        if isinstance(exc, ScatterlibError):
+            print(f"scatterlib: error: {exc}", file=sys.stderr)
+            return 2
+        raise
     return int(status or 0)
 
 

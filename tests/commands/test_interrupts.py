@@ -77,6 +77,50 @@ def test_interrupt_inside_a_finalizer_is_not_lost(tmp_path, sig):
     assert time.perf_counter() - t0 < LATENCY_S
 
 
+# The signal arrives inside a callback from C code that turns the handler's KeyboardInterrupt
+# into an exception of its own (h5py's iteration over dimension scales gave a SystemError).
+CONVERTED_INTERRUPT = """
+import os, signal, sys
+import scatterlib.cli as cli
+
+def callback():
+    os.kill(os.getpid(), getattr(signal, sys.argv[1]))
+    for _ in range(10_000):       # the handler runs in here
+        pass
+
+def work(args):
+    cli.unwind_on_sigterm()
+    try:
+        callback()
+    except KeyboardInterrupt:
+        raise SystemError("<built-in function iterate> returned a result with an exception set")
+    print("work finished", file=sys.stderr)
+    return 0
+
+class Parser:
+    def parse_args(self, argv):
+        class Args:
+            func = staticmethod(work)
+        return Args()
+
+cli.build_parser = lambda: Parser()
+sys.exit(cli.main([]))
+"""
+
+
+@pytest.mark.parametrize("sig", ["SIGINT", "SIGTERM"])
+def test_interrupt_turned_into_another_error_is_an_interrupt(tmp_path, sig):
+    """Whatever exception a signal's KeyboardInterrupt became on its way through C code, the
+    command ends as interrupted: one line, exit 130, no traceback (merge once printed a
+    SystemError traceback and died of the re-raise timer's SIGALRM)."""
+    script = tmp_path / "converted.py"
+    script.write_text(CONVERTED_INTERRUPT)
+    proc = subprocess.run([sys.executable, str(script), sig], capture_output=True, text=True,
+                          timeout=60)
+    assert proc.returncode == 130, proc.stderr
+    assert proc.stderr == "scatterlib: interrupted; no output was written\n", proc.stderr
+
+
 def interrupt(argv, sig, cwd, started, settle):
     """Start ``scatterlib argv``, wait for a stderr line containing ``started`` and ``settle``
     seconds more, send ``sig``; return (exit status, stderr, seconds from signal to exit)."""
