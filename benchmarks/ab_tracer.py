@@ -1,26 +1,28 @@
 """Paired speed comparison of this tree's tracers with another tree's, in one process.
 
     python benchmarks/ab_tracer.py /path/to/other/tree [--backend numba|opencl]
-                                   [--rounds R] [--photons N] [--cases 0,1,...]
+                                   [--rounds R] [--photons N] [--cases 0,1,...] [--rtol X]
 
 On a shared machine two benchmark runs minutes apart see different loads, so this script
-loads the other tree's ``scatterlib/tracer_numba.py`` (as a second module) or its
-``scatterlib/kernels/transport.cl`` (as a second OpenCL program, with this tree's generated
-header) beside this tree's, and alternates calls of the two on the same photons (order
-swapped every round). It prints collisions per CPU-second of the process for each side (best
-and median of R rounds) and the median of the paired ratios this/other with their range, and
-checks that both sides give bitwise the same tallies, scalars and collisions (it stops when
-they differ). The cases are those of benchmarks/bench_tracer.py; numba runs on one thread.
+loads the other tree's tracer modules (``scatterlib/tracer_numba.py`` or
+``scatterlib/tracer_opencl.py`` with its ``kernels/transport.cl``, each with the other tree's
+``scatterlib/kernel_params.py``) beside this tree's, and alternates calls of the two
+backends on the same photons (order swapped every round). It prints collisions per
+CPU-second of the process for each side (best and median of R rounds) and the median of the
+paired ratios this/other with their range, and compares the two sides' tallies, scalars and
+collisions: bitwise by default (it stops when they differ), or to ``--rtol`` relative (of
+each tally's largest bin) when a change is meant to alter the rounding, printing the largest
+difference. The cases are those of benchmarks/bench_tracer.py; numba runs on one thread.
 
-Both trees must share the driver's signature: numba ``trace_batches(key, starts, counts, par,
-ipar, spatial_tally, radiance_tally, scalar_sums, events, crossings_len, reset)`` and the
-``transport`` kernel's arguments (true from a8eac24 on; the other tree's tracer imports this
-tree's rng, phase, frame and kernel_params).
+Each side runs through its own backend class (``NumbaBackend`` or ``OpenCLBackend`` and its
+``run``), so the two trees may differ in kernel arguments and host buffers; the other tree's
+tracer imports this tree's rng, phase, frame and errors.
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import importlib.util
 import statistics
 import sys
@@ -31,52 +33,58 @@ import numpy as np
 
 from bench_tracer import CASES  # run as a script, benchmarks/ is on sys.path
 from scatterlib.config import make_config
-from scatterlib.kernel_params import (
-    NSC, NTAL, build_params, crossings_buffer_len, n_radiance, n_space,
-)
+from scatterlib.kernel_params import build_params
 from scatterlib.rng import run_key
 
 
-def numba_runner(module, par, ipar, photons):
-    """A call tracing one batch of ``photons`` photons; returns (events, tally, scalars)."""
-    tal = np.zeros((1, NTAL, n_space(ipar)))
-    rad = np.zeros((1, n_radiance(ipar)))
-    sc = np.zeros((1, 2, NSC))
-    ev = np.zeros(1, np.int64)
-    starts, counts = np.array([0], np.int64), np.array([photons], np.int64)
+def _load(name: str, path: Path):
+    spec = importlib.util.spec_from_file_location(name, path)
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[name] = module  # numba's cache finds the module by name
+    spec.loader.exec_module(module)
+    return module
+
+
+class OtherTree:
+    """The other tree's kernel_params and tracer module; ``active()`` puts its kernel_params
+    in place of this tree's while its modules import it (at load and in constructors)."""
+
+    def __init__(self, root: Path, backend: str):
+        self.params = _load("other_kernel_params", root / "scatterlib" / "kernel_params.py")
+        with self.active():
+            self.tracer = _load(f"other_tracer_{backend}",
+                                root / "scatterlib" / f"tracer_{backend}.py")
+
+    @contextlib.contextmanager
+    def active(self):
+        saved = sys.modules["scatterlib.kernel_params"]
+        sys.modules["scatterlib.kernel_params"] = self.params
+        try:
+            yield
+        finally:
+            sys.modules["scatterlib.kernel_params"] = saved
+
+
+def runner(backend, photons: int, batches: int):
+    """A call tracing ``batches`` batches of ``photons`` photons in all; returns (events,
+    tallies, scalars) with the batches' tallies and scalar sums concatenated."""
+    from scatterlib.simulate import batch_layout
+
+    starts, counts = batch_layout(photons, batches)
     key = np.uint64(run_key(7, 0))
-    length = crossings_buffer_len(ipar)
 
     def run():
-        module.trace_batches(key, starts, counts, par, ipar, tal, rad, sc, ev, length, True)
-        return int(ev[0]), np.concatenate([tal.ravel(), rad.ravel()]), sc.copy()
+        out = [(np.concatenate([t.ravel(), r.ravel()]), s.copy(), e)
+               for t, r, s, e in backend.run(key, starts, counts)]
+        return (sum(o[2] for o in out), np.concatenate([o[0] for o in out]),
+                np.stack([o[1] for o in out]))
     return run
 
 
-def opencl_runners(other_cl: Path, par, ipar, photons):
-    """(other, this): calls tracing 4 batches of ``photons`` photons with either kernel."""
-    import pyopencl as cl
-
-    from scatterlib.simulate import batch_layout
-    from scatterlib.tracer_opencl import KERNEL_PATH, OpenCLBackend, kernel_source
-
-    be = OpenCLBackend(par, ipar)
-    this_src = kernel_source(0, libm_log=True)
-    other_src = this_src.replace(KERNEL_PATH.read_text(), other_cl.read_text())
-    kernels = [cl.Kernel(cl.Program(be.ctx, s).build(), "transport")
-               for s in (other_src, this_src)]
-    starts, counts = batch_layout(photons, 4)
-    key = np.uint64(run_key(7, 0))
-
-    def runner(kernel):
-        def run():
-            be.kernel = kernel
-            out = [(t.ravel().copy(), r.copy(), s.copy(), e)
-                   for t, r, s, e in be.run(key, starts, counts)]
-            return (sum(o[3] for o in out), np.concatenate([np.concatenate(o[:2]) for o in out]),
-                    np.stack([o[2] for o in out]))
-        return run
-    return runner(kernels[0]), runner(kernels[1])
+def max_rel_diff(a: np.ndarray, b: np.ndarray) -> float:
+    """Largest |a - b| relative to the largest |a| (0 for two zero arrays)."""
+    scale = np.abs(a).max()
+    return float(np.abs(a - b).max() / scale) if scale > 0 else float(np.abs(b).max())
 
 
 def main(argv=None) -> int:
@@ -88,16 +96,27 @@ def main(argv=None) -> int:
                     help="photons of the pencil alpha=0.99 case (others scaled as in "
                          "bench_tracer)")
     ap.add_argument("--cases", default="all", help="comma list of case numbers, or all")
+    ap.add_argument("--rtol", type=float, default=0.0,
+                    help="accept tallies and scalars that differ by this much relative "
+                         "(default 0: bitwise)")
     args = ap.parse_args(argv)
+    other = OtherTree(args.other, args.backend)
     if args.backend == "numba":
         import numba
 
-        import scatterlib.tracer_numba as this
-        spec = importlib.util.spec_from_file_location(
-            "other_tracer_numba", args.other / "scatterlib" / "tracer_numba.py")
-        other = importlib.util.module_from_spec(spec)
-        spec.loader.exec_module(other)
+        from scatterlib.tracer_numba import NumbaBackend
         numba.set_num_threads(1)
+
+        def make(module, par, ipar):
+            cls = module.NumbaBackend if module is not None else NumbaBackend
+            return cls(par, ipar, threads=1)
+        batches = 1
+    else:
+        from scatterlib.tracer_opencl import OpenCLBackend
+
+        def make(module, par, ipar):
+            return (module.OpenCLBackend if module is not None else OpenCLBackend)(par, ipar)
+        batches = 4
     chosen = range(len(CASES)) if args.cases == "all" else map(int, args.cases.split(","))
     print(f"# {args.backend}: this tree {Path(__file__).resolve().parent.parent} vs "
           f"{args.other.resolve()}; collisions per CPU-second (M), {args.rounds} rounds")
@@ -107,14 +126,12 @@ def main(argv=None) -> int:
                           photons=1000, seed=7)
         par, ipar = build_params(cfg)
         n = int(args.photons * factor)
-        if args.backend == "numba":
-            run_other, run_this = numba_runner(other, par, ipar, n), numba_runner(this, par,
-                                                                                  ipar, n)
-        else:
-            run_other, run_this = opencl_runners(
-                args.other / "scatterlib" / "kernels" / "transport.cl", par, ipar, n)
+        with other.active():
+            run_other = runner(make(other.tracer, par, ipar), n, batches)
+        run_this = runner(make(None, par, ipar), n, batches)
         run_other(), run_this()  # compile, warm up
         rates: dict[str, list[float]] = {"other": [], "this": []}
+        worst = 0.0
         for r in range(args.rounds):
             results = {}
             order = [("other", run_other), ("this", run_this)]
@@ -123,17 +140,24 @@ def main(argv=None) -> int:
                 results[side] = run()
                 rates[side].append(results[side][0] / (time.process_time() - c0) / 1e6)
             (e1, t1, s1), (e2, t2, s2) = results["other"], results["this"]
-            if not (e1 == e2 and t1.tobytes() == t2.tobytes() and s1.tobytes() == s2.tobytes()):
-                print(f"ab_tracer: case {ci}: the two trees give different results",
+            if args.rtol == 0.0:
+                same = e1 == e2 and t1.tobytes() == t2.tobytes() and s1.tobytes() == s2.tobytes()
+            else:
+                worst = max(worst, max_rel_diff(t1, t2), max_rel_diff(s1, s2))
+                same = e1 == e2 and worst <= args.rtol
+            if not same:
+                print(f"ab_tracer: case {ci}: the two trees give different results"
+                      + (f" (relative difference {worst:.3g})" if args.rtol else ""),
                       file=sys.stderr)
                 return 1
         o, t = rates["other"], rates["this"]
         ratios = [b / a for a, b in zip(o, t)]
+        agree = "bitwise equal" if args.rtol == 0.0 else f"max rel diff {worst:.2g}"
         print(f"{ci} {scene:6s} {est:12s} {wt:8s} other best {max(o):6.2f} median "
               f"{statistics.median(o):6.2f} | this best {max(t):6.2f} median "
               f"{statistics.median(t):6.2f} | this/other median paired "
               f"{statistics.median(ratios):5.3f} [{min(ratios):.3f}, {max(ratios):.3f}], "
-              f"ratio of bests {max(t) / max(o):5.3f}; bitwise equal", flush=True)
+              f"ratio of bests {max(t) / max(o):5.3f}; {agree}", flush=True)
     return 0
 
 

@@ -79,11 +79,6 @@ def n_radiance(ipar: np.ndarray) -> int:
     return int(ipar[I_N1] * ipar[I_N2] * ipar[I_NTH] * ipar[I_NPH])
 
 
-def crossings_buffer_len(ipar: np.ndarray) -> int:
-    """Crossings a flight can have with the grid's boundaries, plus its two ends."""
-    return int(2 * ipar[I_N1] + ipar[I_N2] + 1 + 2)
-
-
 def opencl_defines() -> str:
     """The index constants of this module as OpenCL ``#define`` lines.
 

@@ -71,7 +71,7 @@ def space_bin(x, y, z, par, ipar):
     return ir, r
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def direction_bin(x, y, rho, ux, uy, uz, par, ipar):
     """Flat (theta, phi) bin of a direction; phi measured from the local radial direction."""
     it = int(math.acos(min(1.0, max(-1.0, uz))) / par[P_DTH])
@@ -89,7 +89,7 @@ def direction_bin(x, y, rho, ux, uy, uz, par, ipar):
     return it * ipar[I_NPH] + ip
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def score_collision(x, y, z, ux, uy, uz, weight, uncollided, space_index, rho, par, ipar,
                     spatial_tally, radiance_tally):
     """Collision estimator (sigma_t = 1): add the weight arriving at a collision to fluence,
@@ -110,99 +110,143 @@ def score_collision(x, y, z, ux, uy, uz, weight, uncollided, space_index, rho, p
         spatial_tally[T_IRR1, space_index] += weight * (ux * x + uy * y + uz * z) / rho
 
 
-@njit(cache=True)
-def add_roots(a, b, c, tmax, crossings, n_crossings):
-    """Append the roots of a t^2 + b t + c = 0 lying in (0, tmax) to crossings[n_crossings:];
-    returns the new count."""
-    disc = b * b - 4.0 * a * c
-    if disc <= 0.0:
-        return n_crossings
-    q = -0.5 * (b + math.copysign(math.sqrt(disc), b))
-    if q == 0.0:
-        return n_crossings
-    t1 = q / a
-    t2 = c / q
-    if 0.0 < t1 < tmax:
-        crossings[n_crossings] = t1
-        n_crossings += 1
-    if 0.0 < t2 < tmax:
-        crossings[n_crossings] = t2
-        n_crossings += 1
-    return n_crossings
+@njit(cache=True, inline='always')
+def radial_bin(radius, par, ipar):
+    """Radial bin of a distance from the axis (pencil) or the origin (point), as space_bin
+    bins it; n1 = ipar[I_N1] outside the grid."""
+    if radius >= par[P_MAX1]:
+        return ipar[I_N1]
+    return min(int(radius / par[P_D1]), ipar[I_N1] - 1)
 
 
-@njit(cache=True)
-def score_track(x, y, z, ux, uy, uz, free_path, weight, uncollided, par, ipar, spatial_tally,
-                crossings):
+@njit(cache=True, inline='always')
+def z_bin(z, par, ipar):
+    """z slab of a height (pencil), as space_bin bins it; -1 below the grid, n2 = ipar[I_N2]
+    above it."""
+    zz = (z - par[P_ZMIN]) / par[P_D2]
+    if zz < 0.0:
+        return -1
+    if zz >= ipar[I_N2]:
+        return ipar[I_N2]
+    return int(zz)
+
+
+@njit(cache=True, inline='always')
+def score_segment(space_index, length, weight, uncollided, ipar, spatial_tally):
+    """Track-length estimator, one piece of a flight inside one bin: add weight x length to
+    the fluence (and to the uncollided fluence while the pencil photon has not scattered)."""
+    spatial_tally[T_FLUENCE, space_index] += weight * length
+    if uncollided and ipar[I_SCENE] == SCENE_PENCIL:
+        spatial_tally[T_UNCOLLIDED, space_index] += weight * length
+
+
+@njit(cache=True, inline='always', _nrt=False)
+def score_radial(t0, t1, ir0, ir1, iz, tc, h2, inv_a, weight, uncollided, par, ipar,
+                 spatial_tally):
+    """Track-length estimator of the piece [t0, t1] of a flight that stays in z slab ``iz``
+    (the point scene: its one slab), its ends in radial bins ir0 and ir1 (n1: outside).
+
+    The piece's squared distance from the axis or origin is (t - tc)^2 / inv_a + h2. Its
+    length inside the surface of radius k d1 is L_k = |[tc - s_k, tc + s_k] & [t0, t1]|,
+    s_k = sqrt((k^2 d1^2 - h2) inv_a), and radial bin b holds L_{b+1} - L_b. The bins are
+    walked from the outside in: from the outer end's bin (where L_{b+1} = t1 - t0) down to
+    the innermost bin the piece reaches, the surfaces below the inner end's bin being
+    reached only where the closest approach tc lies on the piece with h2 < k^2 d1^2. Each
+    L_k is one square root, no surface is crossed twice, nothing is sorted; L_k is clamped
+    to [0, L_{k+1}], so every length is >= 0 and the lengths add up to t1 - t0."""
+    n1 = ipar[I_N1]
+    n2 = ipar[I_N2]
+    d1 = par[P_D1]
+    inner = min(ir0, ir1)
+    outer = max(ir0, ir1)
+    passes = t0 < tc < t1  # the closest approach lies on the piece
+    # Start: the outer end's bin (or the grid's outer surface)
+    b = outer
+    l_hi = t1 - t0  # L_{b+1}: the whole piece lies inside surface b + 1
+    if outer >= n1:
+        r_k = n1 * d1
+        if not (inner < n1 or (passes and r_k * r_k > h2)):
+            return
+        s = math.sqrt(max((r_k * r_k - h2) * inv_a, 0.0))
+        l_hi = max(min(tc + s, t1) - max(tc - s, t0), 0.0)
+        b = n1 - 1
+    # Inward: bin b holds L_{b+1} - L_b while the piece reaches inside surface b
+    while b > 0:
+        r_k = b * d1
+        if not (b > inner or (passes and r_k * r_k > h2)):
+            break
+        s = math.sqrt(max((r_k * r_k - h2) * inv_a, 0.0))
+        l_lo = min(max(min(tc + s, t1) - max(tc - s, t0), 0.0), l_hi)
+        score_segment(b * n2 + iz, l_hi - l_lo, weight, uncollided, ipar, spatial_tally)
+        l_hi = l_lo
+        b -= 1
+    # The innermost bin reached holds the rest
+    score_segment(b * n2 + iz, l_hi, weight, uncollided, ipar, spatial_tally)
+
+
+@njit(cache=True, inline='always', _nrt=False)
+def score_track(flight, par, ipar, spatial_tally):
     """Track-length estimator of fluence: add weight x (length of the flight inside each bin).
 
-    ``crossings`` is scratch space for the distances along the flight at which it crosses a
-    bin boundary (kernel_params.crossings_buffer_len entries)."""
+    ``flight`` = (x, y, z, ux, uy, uz, free_path, space_index, space_index_end, weight,
+    uncollided): it starts at (x, y, z) and ends free_path further along u, its ends in
+    spatial bins space_index and space_index_end (:func:`space_bin`, -1 outside the grid;
+    the point scene takes its radial bins from them, the pencil bins its ends itself). Its
+    squared distance from the axis (pencil) or the origin (point) is a (t - tc)^2 + h2.
+    The pencil's flight crosses the z planes in order; each piece between two of them
+    (the point scene: the whole flight) is scored by :func:`score_radial`. No crossing is
+    sorted; lengths are exact to rounding (docs/physics.md, "Estimators and
+    normalisation")."""
+    x, y, z, ux, uy, uz, free_path, space_index, space_index_end, weight, uncollided = flight
     pencil = ipar[I_SCENE] == SCENE_PENCIL
-    rmax = par[P_MAX1]
-    # The flight's quadratic |x_perp + t u_perp|^2 = a t^2 + b t + c0 (axis or origin)
+    n1 = ipar[I_N1]
+    n2 = ipar[I_N2]
+    # The flight's quadratic: closest approach tc to the axis or origin, h2 there
     if pencil:
-        z1 = z + free_path * uz
-        zmin = par[P_ZMIN]
-        zmax = zmin + ipar[I_N2] * par[P_D2]
-        if (z < zmin and z1 < zmin) or (z >= zmax and z1 >= zmax):
+        iz = z_bin(z, par, ipar)
+        iz_end = z_bin(z + free_path * uz, par, ipar)
+        if (iz < 0 and iz_end < 0) or (iz >= n2 and iz_end >= n2):
             return
         a = ux * ux + uy * uy
-        b = 2.0 * (x * ux + y * uy)
+        bh = x * ux + y * uy
         c0 = x * x + y * y
     else:
         a = 1.0
-        b = 2.0 * (x * ux + y * uy + z * uz)
+        bh = x * ux + y * uy + z * uz
         c0 = x * x + y * y + z * z
-    # Closest approach to the axis (pencil) or the origin (point) along the flight
-    tmin = 0.0
+    tc = 0.0
+    h2 = c0
+    inv_a = 1.0
     if a > 0.0:
-        tmin = min(max(-b / (2.0 * a), 0.0), free_path)
-    q_lo = a * tmin * tmin + b * tmin + c0
-    if q_lo >= rmax * rmax:
+        if pencil:
+            inv_a = 1.0 / a
+        tc = -bh * inv_a
+        h2 = max(c0 + bh * tc, 0.0)
+    if not pencil:  # one slab: the whole flight, radial bins from the spatial bins
+        ir = space_index if space_index >= 0 else n1
+        ir_end = space_index_end if space_index_end >= 0 else n1
+        score_radial(0.0, free_path, ir, ir_end, 0, tc, h2, inv_a, weight, uncollided, par,
+                     ipar, spatial_tally)
         return
-    q_hi = max(c0, a * free_path * free_path + b * free_path + c0)
-    # Crossings: the flight's two ends and every bin boundary in between
-    n = 0
-    crossings[n] = 0.0
-    n += 1
-    if a > 0.0:  # only the edges between the flight's smallest and largest radius
-        k0 = max(1, int(math.sqrt(max(q_lo, 0.0)) / par[P_D1]))
-        k1 = min(ipar[I_N1], int(math.sqrt(q_hi) / par[P_D1]) + 1)
-        for k in range(k0, k1 + 1):
-            re = k * par[P_D1]
-            n = add_roots(a, b, c0 - re * re, free_path, crossings, n)
-    if pencil and uz != 0.0:  # only the planes between the flight's two ends
-        zlo = min(z, z1) - par[P_ZMIN]
-        zhi = max(z, z1) - par[P_ZMIN]
-        k0 = max(0, int(zlo / par[P_D2]))
-        k1 = min(ipar[I_N2], int(zhi / par[P_D2]) + 1)
-        for k in range(k0, k1 + 1):
-            t = (par[P_ZMIN] + k * par[P_D2] - z) / uz
-            if 0.0 < t < free_path:
-                crossings[n] = t
-                n += 1
-    crossings[n] = free_path
-    n += 1
-    # Sort the crossings (insertion sort; n is at most a few hundred)
-    for i in range(1, n):
-        v = crossings[i]
-        j = i - 1
-        while j >= 0 and crossings[j] > v:
-            crossings[j + 1] = crossings[j]
-            j -= 1
-        crossings[j + 1] = v
-    # Score each piece's length in the bin of its midpoint
-    for i in range(n - 1):
-        length = crossings[i + 1] - crossings[i]
-        if length <= 0.0:
-            continue
-        tm = 0.5 * (crossings[i] + crossings[i + 1])
-        space_index, _ = space_bin(x + tm * ux, y + tm * uy, z + tm * uz, par, ipar)
-        if space_index >= 0:
-            spatial_tally[T_FLUENCE, space_index] += weight * length
-            if uncollided and pencil:
-                spatial_tally[T_UNCOLLIDED, space_index] += weight * length
+    # Pencil: the pieces between the z planes the flight crosses, in order
+    ir = radial_bin(math.sqrt(c0), par, ipar)
+    step = 1 if iz_end > iz else -1
+    t0 = 0.0
+    for j in range(abs(iz_end - iz) + 1):
+        if iz != iz_end:  # the piece ends on the next plane
+            k = iz + 1 if step > 0 else iz
+            t1 = min(max((par[P_ZMIN] + k * par[P_D2] - z) / uz, t0), free_path)
+        else:  # the last piece ends with the flight
+            t1 = free_path
+        x1 = x + t1 * ux
+        y1 = y + t1 * uy
+        ir1 = radial_bin(math.sqrt(x1 * x1 + y1 * y1), par, ipar)
+        if 0 <= iz < n2:
+            score_radial(t0, t1, ir, ir1, iz, tc, h2, inv_a, weight, uncollided, par, ipar,
+                         spatial_tally)
+        t0 = t1
+        ir = ir1
+        iz += step
 
 
 # absorbed_weight and scatter are inlined by numba (inline='always'): as separate calls they
@@ -217,7 +261,7 @@ def absorbed_weight(state, gamma, weight, analog, albedo):
     return state, (1.0 - albedo) * weight
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def russian_roulette(state, gamma, weight, par):
     """(state, weight): below the threshold a photon survives with probability p_surv and
     weight w / p_surv, else its weight becomes 0 (unbiased). Weight 0 (albedo 0) stays 0."""
@@ -227,7 +271,7 @@ def russian_roulette(state, gamma, weight, par):
     return state, weight
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def source_direction(state, gamma, pencil):
     """(state, ux, uy, uz) of a new photon: +z for the pencil beam, isotropic for the point."""
     if pencil:
@@ -249,7 +293,7 @@ def scatter(state, gamma, ux, uy, uz, g):
     return state, ux, uy, uz
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def record_collision(path, events, x, y, z, ux, uy, uz, weight, space_index, rho, par, ipar):
     """Write collision number ``events`` (from 1) into row events - 1 of ``path`` (rows
     beyond its length are dropped): position, incoming direction and weight, spatial bin,
@@ -271,9 +315,9 @@ def record_collision(path, events, x, y, z, ux, uy, uz, weight, space_index, rho
     row[PATH_DIRECTION] = direction_index
 
 
-@njit(cache=True)
-def trace_photon(key, photon, par, ipar, spatial_tally, radiance_tally, crossings,
-                 photon_scalars, path):
+@njit(cache=True, _nrt=False)
+def trace_photon(key, photon, par, ipar, spatial_tally, radiance_tally, photon_scalars,
+                 path):
     """Follow one photon to absorption, roulette or escape, scoring into the tallies.
 
     Writes the photon's scalars (absorbed, escaped, ..., indices SC_*) into
@@ -290,6 +334,7 @@ def trace_photon(key, photon, par, ipar, spatial_tally, radiance_tally, crossing
     y = 0.0
     z = 0.0
     state, ux, uy, uz = source_direction(state, gamma, ipar[I_SCENE] == SCENE_PENCIL)
+    space_index, radius = space_bin(x, y, z, par, ipar)
     weight = 1.0
     uncollided = True
     a_abs = 0.0
@@ -300,32 +345,41 @@ def trace_photon(key, photon, par, ipar, spatial_tally, radiance_tally, crossing
     a_rho2 = 0.0
     a_r2 = 0.0
     events = 0
+    # The track-length estimator scores each flight one step later, once its ends and bins
+    # are long computed: its branches then resolve off the photon's chain of dependent
+    # steps (scored at once, it cost 1.5x the time; docs/opencl.md, "Speed")
+    flight = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, space_index, space_index, 0.0, False)
+    flight_pending = False
     while True:
         # Sample the free path: d = -ln(xi), exponential in mean free paths (sigma_t = 1)
         state, xi = next_uniform(state, gamma)
         free_path = -math.log(xi)
-        # Track-length estimator: score the whole flight before moving
-        if track:
-            score_track(x, y, z, ux, uy, uz, free_path, weight, uncollided, par, ipar,
-                        spatial_tally, crossings)
-        # Move to the next collision; escape test at the cut-off sphere
+        # Track-length estimator: score the previous flight
+        if flight_pending:
+            score_track(flight, par, ipar, spatial_tally)
+        # Move to the next collision, find its spatial bin; the flight made
+        x0, y0, z0, space_index0 = x, y, z, space_index
         x += free_path * ux
         y += free_path * uy
         z += free_path * uz
+        space_index, radius = space_bin(x, y, z, par, ipar)
+        flight = (x0, y0, z0, ux, uy, uz, free_path, space_index0, space_index, weight,
+                  uncollided)
+        flight_pending = track
+        # Escape test at the cut-off sphere
         r2 = x * x + y * y + z * z
         if r2 >= par[P_CUT2]:
             a_esc += weight
             break
         events += 1
-        # Collision: find its spatial bin; record it (tests only: path is None otherwise)
-        space_index, rho = space_bin(x, y, z, par, ipar)
+        # Collision: record it (tests only: path is None otherwise)
         if path is not None:
-            record_collision(path, events, x, y, z, ux, uy, uz, weight, space_index, rho,
+            record_collision(path, events, x, y, z, ux, uy, uz, weight, space_index, radius,
                              par, ipar)
         # Collision estimator: score the weight arriving at the collision
         if space_index >= 0:
-            score_collision(x, y, z, ux, uy, uz, weight, uncollided, space_index, rho, par,
-                            ipar, spatial_tally, radiance_tally)
+            score_collision(x, y, z, ux, uy, uz, weight, uncollided, space_index, radius,
+                            par, ipar, spatial_tally, radiance_tally)
         # Absorption: analog (all or nothing) or implicit capture; score its moments
         state, absorbed = absorbed_weight(state, gamma, weight, analog, albedo)
         if absorbed > 0.0:
@@ -346,6 +400,9 @@ def trace_photon(key, photon, par, ipar, spatial_tally, radiance_tally, crossing
         # Scatter: sample the HG deflection and a uniform azimuth, rotate the direction
         state, ux, uy, uz = scatter(state, gamma, ux, uy, uz, g)
         uncollided = False
+    # Track-length estimator: score the last flight
+    if flight_pending:
+        score_track(flight, par, ipar, spatial_tally)
     # The photon's scalars
     photon_scalars[SC_ABS] = a_abs
     photon_scalars[SC_ESC] = a_esc
@@ -362,7 +419,7 @@ def trace_photon(key, photon, par, ipar, spatial_tally, radiance_tally, crossing
 
 @njit(parallel=True, cache=True)
 def trace_batches(key, starts, counts, par, ipar, spatial_tally, radiance_tally, scalar_sums,
-                  events, crossings_len, reset):
+                  events, reset):
     """Trace several batches in parallel, batch p into spatial_tally[p], radiance_tally[p],
     scalar_sums[p] (sums of the photons' scalars and of their squares) and events[p]
     (cleared first when ``reset``, else continued: a batch may be traced in slices)."""
@@ -372,12 +429,11 @@ def trace_batches(key, starts, counts, par, ipar, spatial_tally, radiance_tally,
             radiance_tally[p, :] = 0.0
             scalar_sums[p, :, :] = 0.0
             events[p] = 0
-        crossings = np.empty(crossings_len)
         photon_scalars = np.empty(NSC)
         batch_events = 0
         for i in range(starts[p], starts[p] + counts[p]):
             batch_events += trace_photon(key, i, par, ipar, spatial_tally[p],
-                                         radiance_tally[p], crossings, photon_scalars, None)
+                                         radiance_tally[p], photon_scalars, None)
             for q in range(NSC):
                 scalar_sums[p, 0, q] += photon_scalars[q]
                 scalar_sums[p, 1, q] += photon_scalars[q] * photon_scalars[q]
@@ -385,14 +441,14 @@ def trace_batches(key, starts, counts, par, ipar, spatial_tally, radiance_tally,
 
 
 @njit(cache=True)
-def trace_paths(key, first, par, ipar, spatial_tally, radiance_tally, crossings, paths,
-                photon_scalars, events):
+def trace_paths(key, first, par, ipar, spatial_tally, radiance_tally, paths, photon_scalars,
+                events):
     """Trace photons first, first + 1, ... (one per row of ``paths``), recording each one's
     first collisions into paths[i] and its scalars and collisions into photon_scalars[i],
     events[i]; the tallies are scratch."""
     for i in range(paths.shape[0]):
         events[i] = trace_photon(key, first + i, par, ipar, spatial_tally, radiance_tally,
-                                 crossings, photon_scalars[i], paths[i])
+                                 photon_scalars[i], paths[i])
 
 
 class NumbaBackend:
@@ -408,13 +464,12 @@ class NumbaBackend:
                  record_path: int = 0):
         import numba
 
-        from scatterlib.kernel_params import n_radiance, n_space, crossings_buffer_len
+        from scatterlib.kernel_params import n_radiance, n_space
 
         numba.set_num_threads(threads or numba.config.NUMBA_NUM_THREADS)
         self.width = numba.get_num_threads()
         self.par, self.ipar = par, ipar
         self.record_path = int(record_path)
-        self.crossings_len = crossings_buffer_len(ipar)
         self.spatial_tally = np.zeros((self.width, NTAL, n_space(ipar)))
         self.radiance_tally = np.zeros((self.width, n_radiance(ipar)))
         self.scalar_sums = np.zeros((self.width, 2, NSC))
@@ -422,8 +477,7 @@ class NumbaBackend:
         # compile (or load from the cache) now, so trace_seconds times tracing alone
         empty = np.zeros(1, dtype=np.int64)
         trace_batches(np.uint64(0), empty, empty, par, ipar, self.spatial_tally[:1],
-                      self.radiance_tally[:1], self.scalar_sums[:1], self.events[:1],
-                      self.crossings_len, True)
+                      self.radiance_tally[:1], self.scalar_sums[:1], self.events[:1], True)
 
     def attrs(self) -> dict:
         return {"device": f"CPU, {self.width} numba threads"}
@@ -440,8 +494,7 @@ class NumbaBackend:
             for off in range(0, int(c.max()), SLICE):
                 trace_batches(key, s + off, np.clip(c - off, 0, SLICE), self.par, self.ipar,
                               self.spatial_tally[:k], self.radiance_tally[:k],
-                              self.scalar_sums[:k], self.events[:k], self.crossings_len,
-                              off == 0)
+                              self.scalar_sums[:k], self.events[:k], off == 0)
             for p in range(k):
                 yield (self.spatial_tally[p], self.radiance_tally[p], self.scalar_sums[p],
                        int(self.events[p]))
@@ -459,5 +512,5 @@ class NumbaBackend:
         events = np.zeros(n, dtype=np.int64)
         trace_paths(np.uint64(key), np.int64(first), self.par, self.ipar,
                     np.zeros_like(self.spatial_tally[0]), np.zeros_like(self.radiance_tally[0]),
-                    np.empty(self.crossings_len), paths, photon_scalars, events)
+                    paths, photon_scalars, events)
         return paths, photon_scalars, events

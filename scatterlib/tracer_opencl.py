@@ -30,7 +30,7 @@ import numpy as np
 
 from scatterlib.errors import ScatterlibError
 from scatterlib.kernel_params import (
-    NSC, NTAL, PATH_LEN, crossings_buffer_len, n_radiance, n_space, opencl_defines,
+    NSC, NTAL, PATH_LEN, n_radiance, n_space, opencl_defines,
 )
 
 KERNEL_PATH = Path(__file__).with_name("kernels") / "transport.cl"
@@ -148,7 +148,7 @@ def _smoke_test(ctx, queue, prg) -> None:
     pbuf = cl.Buffer(ctx, mf.READ_WRITE, phot.nbytes)
     scratch = cl.Buffer(ctx, mf.READ_WRITE, 64)
     prg.transport(queue, (1,), (1,), np.uint64(12345), np.int64(0), np.int64(1), *bufs, tally,
-                  pbuf, scratch, np.int32(1), scratch)  # (crossings and paths: unused)
+                  pbuf, scratch)  # (paths: unused)
     cl.enqueue_copy(queue, phot, pbuf)
     queue.finish()
     if not (phot[SC_ABS] == 1.0 and phot[PH_EVENTS] == 1 and 0 < phot[SC_R2] < 1e3):
@@ -180,7 +180,6 @@ class OpenCLBackend:
         self.record_path = int(record_path)
         self.n_space, self.n_rad = n_space(ipar), n_radiance(ipar)
         self.n_tally = NTAL * self.n_space + self.n_rad  # spatial rows, then radiance
-        self.crossings_len = crossings_buffer_len(ipar)
         mf = cl.mem_flags
         self.par_buf = cl.Buffer(self.ctx, mf.READ_ONLY | mf.COPY_HOST_PTR,
                                  hostbuf=np.ascontiguousarray(par, dtype=np.float64))
@@ -202,9 +201,6 @@ class OpenCLBackend:
         self.reduce = cl.Kernel(prg, "reduce_photons")
         self.photon_records = np.zeros((self.launch_photons, PH_LEN))
         self.photon_records_buf = cl.Buffer(self.ctx, mf.READ_WRITE, self.photon_records.nbytes)
-        gmax = self._global(self.launch_photons)
-        self.crossings_buf = cl.Buffer(self.ctx, mf.READ_WRITE,
-                                       8 * gmax * self.crossings_len)
         self.no_paths_buf = cl.Buffer(self.ctx, mf.READ_WRITE, 8)  # RECORD_PATH = 0
 
     def attrs(self) -> dict:
@@ -222,7 +218,6 @@ class OpenCLBackend:
         """Enqueue the tracing of photons first .. first+n-1 into the fixed-point buffer."""
         self.kernel.set_args(np.uint64(key), np.int64(first), np.int64(n), self.par_buf,
                              self.ipar_buf, self.fixed_tally_buf, self.photon_records_buf,
-                             self.crossings_buf, np.int32(self.crossings_len),
                              paths_buf or self.no_paths_buf)
         self.cl.enqueue_nd_range_kernel(self.queue, self.kernel, (self._global(n),),
                                         (self.local_size,))

@@ -87,6 +87,14 @@ typedef struct {
     long n_space; /* rows of the spatial tally are n_space apart (numba: a 2-d array) */
 } Params;
 
+/* A flight of the track-length estimator, numba's `flight` tuple (same order). */
+typedef struct {
+    double x, y, z, ux, uy, uz, free_path;
+    int space_index, space_index_end;
+    double weight;
+    int uncollided;
+} Flight;
+
 INLINE Params load_params(__global const double *par, __global const long *ipar)
 {
     Params P;
@@ -307,107 +315,150 @@ inline void score_collision(double x, double y, double z, double ux, double uy, 
     }
 }
 
-/* Append the roots of a t^2 + b t + c = 0 lying in (0, tmax) to crossings[n_crossings:];
- * returns the new count. */
-INLINE int add_roots(double a, double b, double c, double tmax, __global double *crossings,
-                     int n_crossings)
+/* Radial bin of a distance from the axis (pencil) or the origin (point), as space_bin bins
+ * it; n1 outside the grid. */
+INLINE int radial_bin(double radius, const Params *P)
 {
-    double disc = b * b - 4.0 * a * c;
-    if (disc <= 0.0)
-        return n_crossings;
-    double q = -0.5 * (b + copysign(SQRT(disc), b));
-    if (q == 0.0)
-        return n_crossings;
-    double t1 = q / a;
-    double t2 = c / q;
-    if (0.0 < t1 && t1 < tmax)
-        crossings[n_crossings++] = t1;
-    if (0.0 < t2 && t2 < tmax)
-        crossings[n_crossings++] = t2;
-    return n_crossings;
+    if (radius >= P->max1)
+        return P->n1;
+    return min((int)(radius / P->d1), P->n1 - 1);
+}
+
+/* z slab of a height (pencil), as space_bin bins it; -1 below the grid, n2 above it. */
+INLINE int z_bin(double z, const Params *P)
+{
+    double zz = (z - P->zmin) / P->d2;
+    if (zz < 0.0)
+        return -1;
+    if (zz >= (double)P->n2)
+        return P->n2;
+    return (int)zz;
+}
+
+/* Track-length estimator, one piece of a flight inside one bin: add weight x length to the
+ * fluence (and to the uncollided fluence while the pencil photon has not scattered). */
+INLINE void score_segment(int space_index, double length, double weight, int uncollided,
+                          const Params *P, __global long *spatial_tally)
+{
+    const long ns = P->n_space;
+    fixed_point_add(spatial_tally + T_FLUENCE * ns + space_index, weight * length);
+    if (uncollided && P->scene == SCENE_PENCIL)
+        fixed_point_add(spatial_tally + T_UNCOLLIDED * ns + space_index, weight * length);
+}
+
+/* Track-length estimator of the piece [t0, t1] of a flight that stays in z slab iz (the
+ * point scene: its one slab), its ends in radial bins ir0 and ir1 (n1: outside): radial
+ * bin b holds L_{b+1} - L_b, L_k the piece's length inside the surface of radius k d1,
+ * walked from the outside in (see the numba docstring). OpenCL only: returns the length
+ * scored (the overflow bound). */
+INLINE double score_radial(double t0, double t1, int ir0, int ir1, int iz, double tc,
+                           double h2, double inv_a, double weight, int uncollided,
+                           const Params *P, __global long *spatial_tally)
+{
+    const int n1 = P->n1;
+    const int n2 = P->n2;
+    const double d1 = P->d1;
+    int inner = min(ir0, ir1);
+    int outer = max(ir0, ir1);
+    int passes = t0 < tc && tc < t1; /* the closest approach lies on the piece */
+    /* Start: the outer end's bin (or the grid's outer surface) */
+    int b = outer;
+    double l_hi = t1 - t0; /* L_{b+1}: the whole piece lies inside surface b + 1 */
+    if (outer >= n1) {
+        double r_k = n1 * d1;
+        if (!(inner < n1 || (passes && r_k * r_k > h2)))
+            return 0.0;
+        double s = SQRT(fmax((r_k * r_k - h2) * inv_a, 0.0));
+        l_hi = fmax(fmin(tc + s, t1) - fmax(tc - s, t0), 0.0);
+        b = n1 - 1;
+    }
+    double scored = l_hi; /* OpenCL only: overflow bound */
+    /* Inward: bin b holds L_{b+1} - L_b while the piece reaches inside surface b */
+    while (b > 0) {
+        double r_k = b * d1;
+        if (!(b > inner || (passes && r_k * r_k > h2)))
+            break;
+        double s = SQRT(fmax((r_k * r_k - h2) * inv_a, 0.0));
+        double l_lo = fmin(fmax(fmin(tc + s, t1) - fmax(tc - s, t0), 0.0), l_hi);
+        score_segment(b * n2 + iz, l_hi - l_lo, weight, uncollided, P, spatial_tally);
+        l_hi = l_lo;
+        b -= 1;
+    }
+    /* The innermost bin reached holds the rest */
+    score_segment(b * n2 + iz, l_hi, weight, uncollided, P, spatial_tally);
+    return scored;
 }
 
 /* Track-length estimator of fluence: add weight x (length of the flight inside each bin).
- * OpenCL only: returns the sum of weight x length it scored (the overflow bound). */
-inline double score_track(double x, double y, double z, double ux, double uy, double uz,
-                          double free_path, double weight, int uncollided, const Params *P,
-                          __global long *spatial_tally, __global double *crossings)
+ * The flight (numba: a tuple) starts at (x, y, z) and ends free_path further along u, its
+ * ends in spatial bins space_index and space_index_end; the pencil's flight crosses the z
+ * planes in order, each piece between two of them (the point scene: the whole flight)
+ * scored by score_radial. OpenCL only: returns the sum of weight x length it scored (the
+ * overflow bound). */
+INLINE double score_track(const Flight *flight, const Params *P,
+                          __global long *spatial_tally)
 {
-    const long ns = P->n_space;
+    double x = flight->x, y = flight->y, z = flight->z;
+    double ux = flight->ux, uy = flight->uy, uz = flight->uz;
+    double free_path = flight->free_path, weight = flight->weight;
+    int space_index = flight->space_index, space_index_end = flight->space_index_end;
+    int uncollided = flight->uncollided;
     int pencil = P->scene == SCENE_PENCIL;
-    double rmax = P->max1;
-    double a, b, c0, z1 = 0.0;
-    /* The flight's quadratic |x_perp + t u_perp|^2 = a t^2 + b t + c0 (axis or origin) */
+    const int n1 = P->n1;
+    const int n2 = P->n2;
+    double a, bh, c0;
+    int iz = 0, iz_end = 0;
+    /* The flight's quadratic: closest approach tc to the axis or origin, h2 there */
     if (pencil) {
-        z1 = z + free_path * uz;
-        double zmax = P->zmin + P->n2 * P->d2;
-        if ((z < P->zmin && z1 < P->zmin) || (z >= zmax && z1 >= zmax))
+        iz = z_bin(z, P);
+        iz_end = z_bin(z + free_path * uz, P);
+        if ((iz < 0 && iz_end < 0) || (iz >= n2 && iz_end >= n2))
             return 0.0;
         a = ux * ux + uy * uy;
-        b = 2.0 * (x * ux + y * uy);
+        bh = x * ux + y * uy;
         c0 = x * x + y * y;
     } else {
         a = 1.0;
-        b = 2.0 * (x * ux + y * uy + z * uz);
+        bh = x * ux + y * uy + z * uz;
         c0 = x * x + y * y + z * z;
     }
-    /* Closest approach to the axis (pencil) or the origin (point) along the flight */
-    double tmin = 0.0;
-    if (a > 0.0)
-        tmin = fmin(fmax(-b / (2.0 * a), 0.0), free_path);
-    double q_lo = a * tmin * tmin + b * tmin + c0;
-    if (q_lo >= rmax * rmax)
-        return 0.0;
-    double q_hi = fmax(c0, a * free_path * free_path + b * free_path + c0);
-    /* Crossings: the flight's two ends and every bin boundary in between */
-    int n = 0;
-    crossings[n++] = 0.0;
-    if (a > 0.0) { /* only the edges between the flight's smallest and largest radius */
-        int k0 = max(1, (int)(SQRT(fmax(q_lo, 0.0)) / P->d1));
-        int k1 = min(P->n1, (int)(SQRT(q_hi) / P->d1) + 1);
-        for (int k = k0; k <= k1; k++) {
-            double re = k * P->d1;
-            n = add_roots(a, b, c0 - re * re, free_path, crossings, n);
-        }
+    double tc = 0.0;
+    double h2 = c0;
+    double inv_a = 1.0;
+    if (a > 0.0) {
+        if (pencil)
+            inv_a = 1.0 / a;
+        tc = -bh * inv_a;
+        h2 = fmax(c0 + bh * tc, 0.0);
     }
-    if (pencil && uz != 0.0) { /* only the planes between the flight's two ends */
-        double zlo = fmin(z, z1) - P->zmin;
-        double zhi = fmax(z, z1) - P->zmin;
-        int k0 = max(0, (int)(zlo / P->d2));
-        int k1 = min(P->n2, (int)(zhi / P->d2) + 1);
-        for (int k = k0; k <= k1; k++) {
-            double t = (P->zmin + k * P->d2 - z) / uz;
-            if (0.0 < t && t < free_path)
-                crossings[n++] = t;
-        }
+    if (!pencil) { /* one slab: the whole flight, radial bins from the spatial bins */
+        int ir = space_index >= 0 ? space_index : n1;
+        int ir_end = space_index_end >= 0 ? space_index_end : n1;
+        return weight * score_radial(0.0, free_path, ir, ir_end, 0, tc, h2, inv_a, weight,
+                                     uncollided, P, spatial_tally);
     }
-    crossings[n++] = free_path;
-    /* Sort the crossings (insertion sort; n is at most a few hundred) */
-    for (int i = 1; i < n; i++) {
-        double v = crossings[i];
-        int j = i - 1;
-        while (j >= 0 && crossings[j] > v) {
-            crossings[j + 1] = crossings[j];
-            j--;
-        }
-        crossings[j + 1] = v;
-    }
-    /* Score each piece's length in the bin of its midpoint */
+    /* Pencil: the pieces between the z planes the flight crosses, in order */
     double scored = 0.0; /* OpenCL only: overflow bound */
-    for (int i = 0; i < n - 1; i++) {
-        double length = crossings[i + 1] - crossings[i];
-        if (length <= 0.0)
-            continue;
-        double tm = 0.5 * (crossings[i] + crossings[i + 1]);
-        double unused;
-        int space_index = space_bin(x + tm * ux, y + tm * uy, z + tm * uz, P, &unused);
-        if (space_index >= 0) {
-            fixed_point_add(spatial_tally + T_FLUENCE * ns + space_index, weight * length);
-            if (uncollided && pencil)
-                fixed_point_add(spatial_tally + T_UNCOLLIDED * ns + space_index,
-                                weight * length);
-            scored += weight * length; /* OpenCL only: overflow bound */
+    int ir = radial_bin(SQRT(c0), P);
+    int step = iz_end > iz ? 1 : -1;
+    double t0 = 0.0;
+    for (int j = 0; j < abs(iz_end - iz) + 1; j++) {
+        double t1;
+        if (iz != iz_end) { /* the piece ends on the next plane */
+            int k = step > 0 ? iz + 1 : iz;
+            t1 = fmin(fmax((P->zmin + k * P->d2 - z) / uz, t0), free_path);
+        } else { /* the last piece ends with the flight */
+            t1 = free_path;
         }
+        double x1 = x + t1 * ux;
+        double y1 = y + t1 * uy;
+        int ir1 = radial_bin(SQRT(x1 * x1 + y1 * y1), P);
+        if (0 <= iz && iz < n2)
+            scored += weight * score_radial(t0, t1, ir, ir1, iz, tc, h2, inv_a, weight,
+                                            uncollided, P, spatial_tally);
+        t0 = t1;
+        ir = ir1;
+        iz += step;
     }
     return scored;
 }
@@ -495,8 +546,7 @@ INLINE void record_collision(__global double *path, long events, double x, doubl
  * photon_scalars and returns its number of collisions. */
 INLINE long trace_photon(ulong key, ulong photon, const Params *P,
                          __global long *spatial_tally, __global long *radiance_tally,
-                         __global double *crossings, __global double *photon_scalars,
-                         __global double *path)
+                         __global double *photon_scalars, __global double *path)
 {
     /* Start the photon: its own random stream, at the origin, source direction */
     ulong state, gamma;
@@ -507,38 +557,49 @@ INLINE long trace_photon(ulong key, ulong photon, const Params *P,
     const int track = P->track;
     double x = 0.0, y = 0.0, z = 0.0, ux, uy, uz;
     source_direction(&state, gamma, P->scene == SCENE_PENCIL, &ux, &uy, &uz);
+    double radius;
+    int space_index = space_bin(x, y, z, P, &radius);
     double weight = 1.0;
     int uncollided = 1;
     double a_abs = 0.0, a_esc = 0.0, a_out = 0.0, a_z = 0.0, a_z2 = 0.0;
     double a_rho2 = 0.0, a_r2 = 0.0;
     double bound = 0.0; /* OpenCL only: overflow bound */
     long events = 0;
+    /* The track-length estimator scores each flight one step later, once its ends and bins
+     * are long computed: its branches then resolve off the photon's chain of dependent
+     * steps (scored at once, it cost 1.5x the time; docs/opencl.md, "Speed") */
+    Flight flight = {0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, space_index, space_index, 0.0, 0};
+    int flight_pending = 0;
     for (;;) {
         /* Sample the free path: d = -ln(xi), exponential in mean free paths (sigma_t = 1) */
         double free_path = -FREE_PATH_LOG(next_uniform(&state, gamma));
-        /* Track-length estimator: score the whole flight before moving */
-        if (track)
-            bound += score_track(x, y, z, ux, uy, uz, free_path, weight, uncollided, P,
-                                 spatial_tally, crossings);
-        /* Move to the next collision; escape test at the cut-off sphere */
+        /* Track-length estimator: score the previous flight */
+        if (flight_pending)
+            bound += score_track(&flight, P, spatial_tally);
+        /* Move to the next collision, find its spatial bin; the flight made */
+        double x0 = x, y0 = y, z0 = z;
+        int space_index0 = space_index;
         x += free_path * ux;
         y += free_path * uy;
         z += free_path * uz;
+        space_index = space_bin(x, y, z, P, &radius);
+        flight = (Flight){x0, y0, z0, ux, uy, uz, free_path, space_index0, space_index,
+                          weight, uncollided};
+        flight_pending = track;
+        /* Escape test at the cut-off sphere */
         double r2 = x * x + y * y + z * z;
         if (r2 >= P->cut2) {
             a_esc += weight;
             break;
         }
         events++;
-        /* Collision: find its spatial bin; record it (tests only: RECORD_PATH is 0 otherwise) */
-        double rho;
-        int space_index = space_bin(x, y, z, P, &rho);
+        /* Collision: record it (tests only: RECORD_PATH is 0 otherwise) */
 #if RECORD_PATH > 0
-        record_collision(path, events, x, y, z, ux, uy, uz, weight, space_index, rho, P);
+        record_collision(path, events, x, y, z, ux, uy, uz, weight, space_index, radius, P);
 #endif
         /* Collision estimator: score the weight arriving at the collision */
         if (space_index >= 0) {
-            score_collision(x, y, z, ux, uy, uz, weight, uncollided, space_index, rho, P,
+            score_collision(x, y, z, ux, uy, uz, weight, uncollided, space_index, radius, P,
                             spatial_tally, radiance_tally);
             bound += weight; /* OpenCL only: overflow bound */
         }
@@ -564,6 +625,9 @@ INLINE long trace_photon(ulong key, ulong photon, const Params *P,
         scatter(&state, gamma, &ux, &uy, &uz, g);
         uncollided = 0;
     }
+    /* Track-length estimator: score the last flight */
+    if (flight_pending)
+        bound += score_track(&flight, P, spatial_tally);
     /* The photon's scalars */
     photon_scalars[SC_ABS] = a_abs;
     photon_scalars[SC_ESC] = a_esc;
@@ -586,19 +650,35 @@ INLINE long trace_photon(ulong key, ulong photon, const Params *P,
 __kernel void transport(ulong key, long first_photon, long n_photons,
                         __global const double *par, __global const long *ipar,
                         __global long *fixed_tally, __global double *photon_records,
-                        __global double *crossings_scratch, int crossings_len,
                         __global double *paths)
 {
     const Params P = load_params(par, ipar);
     __global long *spatial_tally = fixed_tally;
     __global long *radiance_tally = fixed_tally + NTAL * P.n_space;
-    __global double *crossings = crossings_scratch + (long)get_global_id(0) * crossings_len;
     for (long i = get_global_id(0); i < n_photons; i += get_global_size(0)) {
         __global double *photon_scalars = photon_records + i * PH_LEN;
         long events = trace_photon(key, (ulong)(first_photon + i), &P, spatial_tally,
-                                   radiance_tally, crossings, photon_scalars,
+                                   radiance_tally, photon_scalars,
                                    paths + i * (RECORD_PATH * PATH_LEN));
         photon_scalars[PH_EVENTS] = (double)events;
+    }
+}
+
+/* Tests: the track-length estimator of given flights, by one work-item in their order
+ * (numba: score_track called on each). flights: n_flights rows of 11 doubles, the fields of
+ * Flight in order (the bins and the uncollided flag as whole numbers). */
+__kernel void score_flights(__global const double *par, __global const long *ipar,
+                            __global const double *flights, long n_flights,
+                            __global long *fixed_tally)
+{
+    if (get_global_id(0) != 0)
+        return;
+    const Params P = load_params(par, ipar);
+    for (long i = 0; i < n_flights; i++) {
+        __global const double *f = flights + i * 11;
+        Flight flight = {f[0], f[1], f[2], f[3], f[4], f[5], f[6], (int)f[7], (int)f[8],
+                         f[9], (int)f[10]};
+        score_track(&flight, &P, fixed_tally);
     }
 }
 
