@@ -17,6 +17,8 @@ difference. The cases are those of benchmarks/bench_tracer.py; numba runs on one
 Each side runs through its own backend class (``NumbaBackend`` or ``OpenCLBackend`` and its
 ``run``), so the two trees may differ in kernel arguments and host buffers; the other tree's
 tracer imports this tree's rng, phase, frame and errors.
+To compare settings of one tree (the cost of an optional tally) use
+benchmarks/ab_settings.py.
 """
 
 from __future__ import annotations

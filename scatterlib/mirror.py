@@ -33,6 +33,8 @@ MIRRORED: tuple[Mirror, ...] = (
     Mirror("rotate", "scatterlib.frame", "turn a direction by (theta, phi) about itself"),
     Mirror("space_bin", "scatterlib.tracer_numba", "spatial bin and radius of a position"),
     Mirror("direction_bin", "scatterlib.tracer_numba", "(theta, phi) bin of a direction"),
+    Mirror("order_rows", "scatterlib.tracer_numba",
+           "tally rows of a scattering order: once / multiply scattered, fluence by order"),
     Mirror("score_collision", "scatterlib.tracer_numba",
            "collision estimator: fluence, irradiance, radiance"),
     Mirror("radial_bin", "scatterlib.tracer_numba",
@@ -59,6 +61,7 @@ MIRRORED: tuple[Mirror, ...] = (
 
 NUMBA_ONLY: dict[str, str] = {
     "run_key": "host side: the run's key from (seed, chunk); the kernel receives the key",
+    "hg_pdf": "renderer (MIS weights) and tests: the tracer samples the phase function, never evaluates it",
     "uniforms": "tests: the first n uniforms of a photon's stream",
     "hg_one_minus_mu": "tests: vectorised 1 - mu of the sampler",
     "hg_mu": "tests: vectorised mu of the sampler",

@@ -35,10 +35,10 @@ import pytest
 
 from scatterlib.config import make_config
 from scatterlib.kernel_params import (
-    I_N1, I_N2, I_SCENE, NTAL, P_D1, P_D2, P_MAX1, P_ZMIN, SCENE_PENCIL, T_FLUENCE,
-    T_UNCOLLIDED, build_params, n_space,
+    I_N1, I_N2, I_SCENE, P_D1, P_D2, P_MAX1, P_ZMIN, SCENE_PENCIL, T_FLUENCE, T_MULTIPLE,
+    T_ORDER, T_SINGLE, T_UNCOLLIDED, build_params, n_space, n_spatial_rows,
 )
-from scatterlib.tracer_numba import score_track, space_bin
+from scatterlib.tracer_numba import order_rows, score_track, space_bin
 from tests.conftest import opencl_available
 
 EPS = np.finfo(float).eps
@@ -60,7 +60,7 @@ def _add_roots(a, b, c, tmax, crossings):
             crossings.append(t)
 
 
-def sorted_crossings_reference(x, y, z, ux, uy, uz, free_path, weight, uncollided, par,
+def sorted_crossings_reference(x, y, z, ux, uy, uz, free_path, weight, scatterings, par,
                                ipar, spatial_tally):
     """The track-length estimator as it was: all crossings, sorted, midpoints binned."""
     pencil = ipar[I_SCENE] == SCENE_PENCIL
@@ -104,8 +104,13 @@ def sorted_crossings_reference(x, y, z, ux, uy, uz, free_path, weight, uncollide
         space_index, _ = space_bin(x + tm * ux, y + tm * uy, z + tm * uz, par, ipar)
         if space_index >= 0:
             spatial_tally[T_FLUENCE, space_index] += weight * length
-            if uncollided and pencil:
+            if scatterings == 0:
                 spatial_tally[T_UNCOLLIDED, space_index] += weight * length
+            order_row, split_row = order_rows(scatterings, ipar)
+            if order_row >= 0:
+                spatial_tally[order_row + T_FLUENCE, space_index] += weight * length
+            if split_row >= 0:
+                spatial_tally[split_row, space_index] += weight * length
 
 
 # ------------------------- flights -------------------------
@@ -221,8 +226,13 @@ SCENE_GRIDS = [
 ]
 
 
+ORDER_SPLIT = 3  # fluence by order 1, 2, >= 3: every row a flight can score is exercised
+SCATTERINGS = (0, 1, 2, 5)  # uncollided, once, twice (split row 2), >= K (last split row)
+
+
 def _setup(scene, extra):
-    cfg = make_config(scene=scene, photons=1000, estimator="track-length", **extra)
+    cfg = make_config(scene=scene, photons=1000, estimator="track-length", orders=True,
+                      order_split=ORDER_SPLIT, **extra)
     return build_params(cfg)
 
 
@@ -232,30 +242,42 @@ def _flights(scene, par, seed):
     return flights + special_flights(scene, par, rng)
 
 
-def _walk(p, u, fp, weight, uncollided, par, ipar, tally):
+def _walk(p, u, fp, weight, scatterings, par, ipar, tally):
     i0, _ = space_bin(*p, par, ipar)
     i1, _ = space_bin(*(p + fp * u), par, ipar)
-    score_track((*p, *u, fp, i0, i1, weight, uncollided), par, ipar, tally)
+    score_track((*p, *u, fp, i0, i1, weight, scatterings), par, ipar, tally)
+
+
+def _expected_rows(scatterings):
+    """Rows a flight after ``scatterings`` scatterings scores besides T_FLUENCE."""
+    if scatterings == 0:
+        return {T_UNCOLLIDED}
+    order = T_SINGLE if scatterings == 1 else T_MULTIPLE
+    return {order + T_FLUENCE, T_ORDER + min(scatterings, ORDER_SPLIT) - 1}
 
 
 @pytest.mark.parametrize("scene,extra", SCENE_GRIDS,
                          ids=["point", "point-dyadic", "pencil", "pencil-dyadic"])
 def test_walk_equals_sorted_crossings(scene, extra):
     par, ipar = _setup(scene, extra)
-    ns = n_space(ipar)
+    ns, nrows = n_space(ipar), n_spatial_rows(ipar)
     worst = 0.0
-    for p, u, fp, tangent in _flights(scene, par, seed=20240614):
-        walk, ref = np.zeros((NTAL, ns)), np.zeros((NTAL, ns))
-        _walk(p, u, fp, 0.7, True, par, ipar, walk)
-        sorted_crossings_reference(*p, *u, fp, 0.7, True, par, ipar, ref)
+    for i, (p, u, fp, tangent) in enumerate(_flights(scene, par, seed=20240614)):
+        scatterings = SCATTERINGS[i % len(SCATTERINGS)]
+        walk, ref = np.zeros((nrows, ns)), np.zeros((nrows, ns))
+        _walk(p, u, fp, 0.7, scatterings, par, ipar, walk)
+        sorted_crossings_reference(*p, *u, fp, 0.7, scatterings, par, ipar, ref)
         bound = 0.7 * _bound(p, u, fp, par, ipar, tangent)
         diff = np.abs(walk - ref).max()
         assert diff <= bound, (p, u, fp, diff, bound, np.nonzero(walk - ref))
         # the flight's total length in the grid agrees to rounding, tangent or not
         assert abs(walk[T_FLUENCE].sum() - ref[T_FLUENCE].sum()) <= 64 * EPS * (fp + 1.0)
-        # the uncollided row is the fluence row (pencil) or empty (point)
-        expect = walk[T_FLUENCE] if scene == "pencil" else 0.0
-        np.testing.assert_array_equal(walk[T_UNCOLLIDED], expect)
+        # the rows of the flight's scattering order hold the fluence row, bit for bit
+        # (the same weight x length is added to each); the other rows stay empty
+        rows = _expected_rows(scatterings)
+        for row in range(1, nrows):
+            expect = walk[T_FLUENCE] if row in rows else 0.0
+            np.testing.assert_array_equal(walk[row], expect)
         if not tangent:
             worst = max(worst, diff / bound)
     assert worst < 0.05  # the bound is loose (the largest ratio seen is 0.0073)
@@ -267,9 +289,10 @@ def test_exact_tangent_flight_scores_one_bin():
     par, ipar = _setup("point", SCENE_GRIDS[1][1])
     r5 = 5 * par[P_D1]
     p, u = np.array([-3.0, r5, 0.0]), np.array([1.0, 0.0, 0.0])
-    walk, ref = np.zeros((NTAL, 50)), np.zeros((NTAL, 50))
-    _walk(p, u, 6.0, 1.0, False, par, ipar, walk)
-    sorted_crossings_reference(*p, *u, 6.0, 1.0, False, par, ipar, ref)
+    nrows = n_spatial_rows(ipar)
+    walk, ref = np.zeros((nrows, 50)), np.zeros((nrows, 50))
+    _walk(p, u, 6.0, 1.0, 1, par, ipar, walk)
+    sorted_crossings_reference(*p, *u, 6.0, 1.0, 1, par, ipar, ref)
     assert np.all(walk[T_FLUENCE, :5] == 0.0) and walk[T_FLUENCE, 5] > 0.0
     np.testing.assert_array_equal(walk != 0.0, ref != 0.0)
     np.testing.assert_allclose(walk, ref, rtol=0, atol=1e-13)
@@ -289,24 +312,25 @@ def test_opencl_walk_equals_numba_walk(scene, extra):
     from scatterlib.tracer_opencl import FIXED_SCALE, _program, select_device
 
     par, ipar = _setup(scene, extra)
-    ns = n_space(ipar)
+    ns, nrows = n_space(ipar), n_spatial_rows(ipar)
     flights = _flights(scene, par, seed=7)
-    rows, walk = [], np.zeros((NTAL, ns))
-    for p, u, fp, _ in flights:
+    rows, walk = [], np.zeros((nrows, ns))
+    for i, (p, u, fp, _) in enumerate(flights):
+        scatterings = SCATTERINGS[i % len(SCATTERINGS)]
         i0, _ = space_bin(*p, par, ipar)
         i1, _ = space_bin(*(p + fp * u), par, ipar)
-        rows.append([*p, *u, fp, i0, i1, 0.7, 1.0])
-        score_track((*p, *u, fp, i0, i1, 0.7, True), par, ipar, walk)
+        rows.append([*p, *u, fp, i0, i1, 0.7, float(scatterings)])
+        score_track((*p, *u, fp, i0, i1, 0.7, scatterings), par, ipar, walk)
     ctx, queue, prg = _program(select_device(), 0)
     mf = cl.mem_flags
     bufs = [cl.Buffer(ctx, mf.READ_ONLY | mf.COPY_HOST_PTR, hostbuf=np.ascontiguousarray(a))
             for a in (par, ipar, np.array(rows, dtype=np.float64))]
-    fixed = np.zeros(NTAL * ns, np.int64)
+    fixed = np.zeros(nrows * ns, np.int64)
     fixed_buf = cl.Buffer(ctx, mf.READ_WRITE | mf.COPY_HOST_PTR, hostbuf=fixed)
     prg.score_flights(queue, (1,), (1,), *bufs[:2], bufs[2], np.int64(len(rows)), fixed_buf)
     cl.enqueue_copy(queue, fixed, fixed_buf)
     queue.finish()
-    kernel = fixed.reshape(NTAL, ns) / FIXED_SCALE
+    kernel = fixed.reshape(nrows, ns) / FIXED_SCALE
     # pieces per bin and row: at most 2 per z piece and surface; 2 x flights is generous
     np.testing.assert_allclose(kernel, walk, rtol=0, atol=2 * len(rows) * 0.5 / FIXED_SCALE)
     assert np.all(kernel[walk == 0.0] == 0.0) and np.all(kernel[walk > 1e-6] != 0.0)

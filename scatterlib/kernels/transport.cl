@@ -82,9 +82,10 @@
 /* The numba side reads par[P_*] and ipar[I_*]; here they are copied once per work-item
  * into private memory, under the lower-case names of the P_* and I_* constants. */
 typedef struct {
-    double g, alb, cut2, rthr, rsurv, max1, zmin, d1, d2, dth, dph;
-    int scene, n1, n2, nth, nph, analog, track, unc;
+    double g, alb, cut2, rthr, rsurv, max1, zmin, d1, d2, dth, dph, phi0;
+    int scene, n1, n2, nth, nph, analog, track, unc, orders, split;
     long n_space; /* rows of the spatial tally are n_space apart (numba: a 2-d array) */
+    long n_rad;   /* blocks of the radiance tally are n_rad apart */
 } Params;
 
 /* A flight of the track-length estimator, numba's `flight` tuple (same order). */
@@ -92,7 +93,7 @@ typedef struct {
     double x, y, z, ux, uy, uz, free_path;
     int space_index, space_index_end;
     double weight;
-    int uncollided;
+    long scatterings;
 } Flight;
 
 INLINE Params load_params(__global const double *par, __global const long *ipar)
@@ -109,6 +110,7 @@ INLINE Params load_params(__global const double *par, __global const long *ipar)
     P.d2 = par[P_D2];
     P.dth = par[P_DTH];
     P.dph = par[P_DPH];
+    P.phi0 = par[P_PHI0];
     P.scene = (int)ipar[I_SCENE];
     P.n1 = (int)ipar[I_N1];
     P.n2 = (int)ipar[I_N2];
@@ -117,13 +119,20 @@ INLINE Params load_params(__global const double *par, __global const long *ipar)
     P.analog = ipar[I_ANALOG] != 0;
     P.track = ipar[I_TRACK] != 0;
     P.unc = ipar[I_UNC] != 0;
+    P.orders = ipar[I_ORDERS] != 0;
+    P.split = (int)ipar[I_SPLIT];
     P.n_space = (long)P.n1 * P.n2;
+    P.n_rad = P.n_space * (P.nth * P.nph);
     return P;
 }
 
 /* Fixed-point tallies: where numba writes `tally[row, i] += v`, the twin calls
  * fixed_point_add(tally + row * n_space + i, v), which adds round(v * FIXED_SCALE) to an
- * int64 bin (round to nearest; zeros cost nothing). */
+ * int64 bin (round to nearest; zeros cost nothing). Overflow bound: every value added to any
+ * bin of any row (totals, uncollided, once and multiply scattered, fluence by order, each
+ * radiance block) is one of a photon's contributions w (collision; |w u.e| <= w for the
+ * irradiance rows) or w x length (track), and a bin gets each contribution at most once, so
+ * the photon's sum of them (PH_BOUND, reduce_photons) bounds every bin of every row. */
 inline void fixed_point_add(__global long *bin, double value)
 {
     long q = (long)RINT(value * FIXED_SCALE);
@@ -266,16 +275,17 @@ INLINE int space_bin(double x, double y, double z, const Params *P, double *radi
     return ir;
 }
 
-/* Flat (theta, phi) bin of a direction; phi measured from the local radial direction. */
+/* Flat (theta, phi) bin of a direction; phi measured from the local radial direction,
+ * counted from the first phi edge P_PHI0 (0 legacy, -dphi/2 centred; x - 0.0 is x). */
 inline int direction_bin(double x, double y, double rho, double ux, double uy, double uz,
                          const Params *P)
 {
     int it = (int)(acos(fmin(1.0, fmax(-1.0, uz))) / P->dth);
     if (it >= P->nth)
         it = P->nth - 1;
-    double phi = 0.0;
+    double phi = 0.0 - P->phi0;
     if (rho > 0.0) {
-        phi = atan2((uy * x - ux * y) / rho, (ux * x + uy * y) / rho);
+        phi = atan2((uy * x - ux * y) / rho, (ux * x + uy * y) / rho) - P->phi0;
         if (phi < 0.0)
             phi += TWO_PI;
     }
@@ -285,33 +295,68 @@ inline int direction_bin(double x, double y, double rho, double ux, double uy, d
     return it * P->nph + ip;
 }
 
+/* Rows of light that has scattered `scatterings` times: *order_row, the first of the spatial
+ * rows of its order (T_SINGLE or T_MULTIPLE; -1 when uncollided or with the order tallies
+ * off), and *split_row, its row of the fluence by order (T_ORDER + min(n, K) - 1 for
+ * order_split K; -1 when uncollided or off). */
+INLINE void order_rows(long scatterings, const Params *P, int *order_row, int *split_row)
+{
+    *order_row = -1;
+    if (P->orders != 0 && scatterings > 0)
+        *order_row = scatterings == 1 ? T_SINGLE : T_MULTIPLE;
+    *split_row = -1;
+    if (P->split > 0 && scatterings > 0)
+        *split_row = T_ORDER + (int)min(scatterings, (long)P->split) - 1;
+}
+
 /* Collision estimator (sigma_t = 1): add the weight arriving at a collision to fluence,
- * weight u.n to irradiance and weight to the radiance bin of the incoming direction. */
+ * weight u.n to irradiance and weight to the radiance bin of the incoming direction; the
+ * same to the rows of the light's scattering order (`scatterings` before this collision:
+ * 0 uncollided, 1 once scattered, ...). */
 inline void score_collision(double x, double y, double z, double ux, double uy, double uz,
-                            double weight, int uncollided, int space_index, double rho,
+                            double weight, long scatterings, int space_index, double rho,
                             const Params *P, __global long *spatial_tally,
                             __global long *radiance_tally)
 {
     const long ns = P->n_space;
     int pencil = P->scene == SCENE_PENCIL;
+    int order_row, split_row;
+    order_rows(scatterings, P, &order_row, &split_row);
     if (P->track == 0) {
         fixed_point_add(spatial_tally + T_FLUENCE * ns + space_index, weight);
-        if (uncollided && pencil)
+        if (scatterings == 0)
             fixed_point_add(spatial_tally + T_UNCOLLIDED * ns + space_index, weight);
+        if (order_row >= 0)
+            fixed_point_add(spatial_tally + (order_row + T_FLUENCE) * ns + space_index, weight);
+        if (split_row >= 0)
+            fixed_point_add(spatial_tally + split_row * ns + space_index, weight);
     }
     if (pencil) {
-        if (rho > 0.0)
-            fixed_point_add(spatial_tally + T_IRR1 * ns + space_index,
-                            weight * (ux * x + uy * y) / rho);
+        if (rho > 0.0) {
+            double e_rho = weight * (ux * x + uy * y) / rho;
+            fixed_point_add(spatial_tally + T_IRR1 * ns + space_index, e_rho);
+            if (order_row >= 0)
+                fixed_point_add(spatial_tally + (order_row + T_IRR1) * ns + space_index, e_rho);
+        }
         fixed_point_add(spatial_tally + T_IRR2 * ns + space_index, weight * uz);
-        if ((!uncollided) || P->unc != 0) {
+        if (order_row >= 0)
+            fixed_point_add(spatial_tally + (order_row + T_IRR2) * ns + space_index,
+                            weight * uz);
+        if (scatterings > 0 || P->unc != 0) {
             int direction_index = direction_bin(x, y, rho, ux, uy, uz, P);
-            fixed_point_add(radiance_tally + (long)space_index * (P->nth * P->nph)
-                            + direction_index, weight);
+            long bin_index = (long)space_index * (P->nth * P->nph) + direction_index;
+            fixed_point_add(radiance_tally + bin_index, weight);
+            if (order_row >= 0) {
+                long block = scatterings == 1 ? R_SINGLE : R_MULTIPLE;
+                long n_rad = P->n_rad;
+                fixed_point_add(radiance_tally + block * n_rad + bin_index, weight);
+            }
         }
     } else {
-        fixed_point_add(spatial_tally + T_IRR1 * ns + space_index,
-                        weight * (ux * x + uy * y + uz * z) / rho);
+        double e_r = weight * (ux * x + uy * y + uz * z) / rho;
+        fixed_point_add(spatial_tally + T_IRR1 * ns + space_index, e_r);
+        if (order_row >= 0)
+            fixed_point_add(spatial_tally + (order_row + T_IRR1) * ns + space_index, e_r);
     }
 }
 
@@ -336,14 +381,21 @@ INLINE int z_bin(double z, const Params *P)
 }
 
 /* Track-length estimator, one piece of a flight inside one bin: add weight x length to the
- * fluence (and to the uncollided fluence while the pencil photon has not scattered). */
-INLINE void score_segment(int space_index, double length, double weight, int uncollided,
-                          const Params *P, __global long *spatial_tally)
+ * fluence, to the uncollided fluence before the first scattering and to the rows of the
+ * flight's scattering order (order_row, split_row from order_rows; -1: none). */
+INLINE void score_segment(int space_index, double length, double weight, long scatterings,
+                          int order_row, int split_row, const Params *P,
+                          __global long *spatial_tally)
 {
     const long ns = P->n_space;
     fixed_point_add(spatial_tally + T_FLUENCE * ns + space_index, weight * length);
-    if (uncollided && P->scene == SCENE_PENCIL)
+    if (scatterings == 0)
         fixed_point_add(spatial_tally + T_UNCOLLIDED * ns + space_index, weight * length);
+    if (order_row >= 0)
+        fixed_point_add(spatial_tally + (order_row + T_FLUENCE) * ns + space_index,
+                        weight * length);
+    if (split_row >= 0)
+        fixed_point_add(spatial_tally + split_row * ns + space_index, weight * length);
 }
 
 /* Track-length estimator of the piece [t0, t1] of a flight that stays in z slab iz (the
@@ -352,8 +404,9 @@ INLINE void score_segment(int space_index, double length, double weight, int unc
  * walked from the outside in (see the numba docstring). OpenCL only: returns the length
  * scored (the overflow bound). */
 INLINE double score_radial(double t0, double t1, int ir0, int ir1, int iz, double tc,
-                           double h2, double inv_a, double weight, int uncollided,
-                           const Params *P, __global long *spatial_tally)
+                           double h2, double inv_a, double weight, long scatterings,
+                           int order_row, int split_row, const Params *P,
+                           __global long *spatial_tally)
 {
     const int n1 = P->n1;
     const int n2 = P->n2;
@@ -380,12 +433,14 @@ INLINE double score_radial(double t0, double t1, int ir0, int ir1, int iz, doubl
             break;
         double s = SQRT(fmax((r_k * r_k - h2) * inv_a, 0.0));
         double l_lo = fmin(fmax(fmin(tc + s, t1) - fmax(tc - s, t0), 0.0), l_hi);
-        score_segment(b * n2 + iz, l_hi - l_lo, weight, uncollided, P, spatial_tally);
+        score_segment(b * n2 + iz, l_hi - l_lo, weight, scatterings, order_row, split_row, P,
+                      spatial_tally);
         l_hi = l_lo;
         b -= 1;
     }
     /* The innermost bin reached holds the rest */
-    score_segment(b * n2 + iz, l_hi, weight, uncollided, P, spatial_tally);
+    score_segment(b * n2 + iz, l_hi, weight, scatterings, order_row, split_row, P,
+                  spatial_tally);
     return scored;
 }
 
@@ -402,7 +457,9 @@ INLINE double score_track(const Flight *flight, const Params *P,
     double ux = flight->ux, uy = flight->uy, uz = flight->uz;
     double free_path = flight->free_path, weight = flight->weight;
     int space_index = flight->space_index, space_index_end = flight->space_index_end;
-    int uncollided = flight->uncollided;
+    long scatterings = flight->scatterings;
+    int order_row, split_row;
+    order_rows(scatterings, P, &order_row, &split_row);
     int pencil = P->scene == SCENE_PENCIL;
     const int n1 = P->n1;
     const int n2 = P->n2;
@@ -435,7 +492,7 @@ INLINE double score_track(const Flight *flight, const Params *P,
         int ir = space_index >= 0 ? space_index : n1;
         int ir_end = space_index_end >= 0 ? space_index_end : n1;
         return weight * score_radial(0.0, free_path, ir, ir_end, 0, tc, h2, inv_a, weight,
-                                     uncollided, P, spatial_tally);
+                                     scatterings, order_row, split_row, P, spatial_tally);
     }
     /* Pencil: the pieces between the z planes the flight crosses, in order */
     double scored = 0.0; /* OpenCL only: overflow bound */
@@ -455,7 +512,8 @@ INLINE double score_track(const Flight *flight, const Params *P,
         int ir1 = radial_bin(SQRT(x1 * x1 + y1 * y1), P);
         if (0 <= iz && iz < n2)
             scored += weight * score_radial(t0, t1, ir, ir1, iz, tc, h2, inv_a, weight,
-                                            uncollided, P, spatial_tally);
+                                            scatterings, order_row, split_row, P,
+                                            spatial_tally);
         t0 = t1;
         ir = ir1;
         iz += step;
@@ -560,9 +618,9 @@ INLINE long trace_photon(ulong key, ulong photon, const Params *P,
     double radius;
     int space_index = space_bin(x, y, z, P, &radius);
     double weight = 1.0;
-    int uncollided = 1;
+    long scatterings = 0;
     double a_abs = 0.0, a_esc = 0.0, a_out = 0.0, a_z = 0.0, a_z2 = 0.0;
-    double a_rho2 = 0.0, a_r2 = 0.0;
+    double a_rho2 = 0.0, a_r2 = 0.0, a_nscat = 0.0;
     double bound = 0.0; /* OpenCL only: overflow bound */
     long events = 0;
     /* The track-length estimator scores each flight one step later, once its ends and bins
@@ -584,7 +642,7 @@ INLINE long trace_photon(ulong key, ulong photon, const Params *P,
         z += free_path * uz;
         space_index = space_bin(x, y, z, P, &radius);
         flight = (Flight){x0, y0, z0, ux, uy, uz, free_path, space_index0, space_index,
-                          weight, uncollided};
+                          weight, scatterings};
         flight_pending = track;
         /* Escape test at the cut-off sphere */
         double r2 = x * x + y * y + z * z;
@@ -599,7 +657,7 @@ INLINE long trace_photon(ulong key, ulong photon, const Params *P,
 #endif
         /* Collision estimator: score the weight arriving at the collision */
         if (space_index >= 0) {
-            score_collision(x, y, z, ux, uy, uz, weight, uncollided, space_index, radius, P,
+            score_collision(x, y, z, ux, uy, uz, weight, scatterings, space_index, radius, P,
                             spatial_tally, radiance_tally);
             bound += weight; /* OpenCL only: overflow bound */
         }
@@ -613,6 +671,7 @@ INLINE long trace_photon(ulong key, ulong photon, const Params *P,
             a_z2 += absorbed * z * z;
             a_rho2 += absorbed * (x * x + y * y);
             a_r2 += absorbed * r2;
+            a_nscat += absorbed * (double)scatterings;
             if (analog)
                 break;
             weight -= absorbed;
@@ -623,7 +682,7 @@ INLINE long trace_photon(ulong key, ulong photon, const Params *P,
             break;
         /* Scatter: sample the HG deflection and a uniform azimuth, rotate the direction */
         scatter(&state, gamma, &ux, &uy, &uz, g);
-        uncollided = 0;
+        scatterings++;
     }
     /* Track-length estimator: score the last flight */
     if (flight_pending)
@@ -636,6 +695,7 @@ INLINE long trace_photon(ulong key, ulong photon, const Params *P,
     photon_scalars[SC_Z2] = a_z2;
     photon_scalars[SC_RHO2] = a_rho2;
     photon_scalars[SC_R2] = a_r2;
+    photon_scalars[SC_NSCAT] = a_nscat;
     photon_scalars[PH_BOUND] = bound; /* OpenCL only: overflow bound */
     return events;
 }
@@ -645,8 +705,9 @@ INLINE long trace_photon(ulong key, ulong photon, const Params *P,
 /* Trace photons first_photon .. first_photon + n_photons - 1 (numba: trace_batches). Photon
  * i of the launch writes its scalars, overflow bound and collisions to photon_records[i]
  * (PH_LEN doubles) and, when RECORD_PATH > 0, its first collisions to paths[i]
- * (RECORD_PATH x PATH_LEN doubles). fixed_tally holds the NTAL spatial rows, then the
- * radiance bins. */
+ * (RECORD_PATH x PATH_LEN doubles). fixed_tally holds the NTAL + order_split spatial rows,
+ * then the radiance blocks (all scattered light; with orders on, once and multiply
+ * scattered). */
 __kernel void transport(ulong key, long first_photon, long n_photons,
                         __global const double *par, __global const long *ipar,
                         __global long *fixed_tally, __global double *photon_records,
@@ -654,7 +715,7 @@ __kernel void transport(ulong key, long first_photon, long n_photons,
 {
     const Params P = load_params(par, ipar);
     __global long *spatial_tally = fixed_tally;
-    __global long *radiance_tally = fixed_tally + NTAL * P.n_space;
+    __global long *radiance_tally = fixed_tally + (NTAL + P.split) * P.n_space;
     for (long i = get_global_id(0); i < n_photons; i += get_global_size(0)) {
         __global double *photon_scalars = photon_records + i * PH_LEN;
         long events = trace_photon(key, (ulong)(first_photon + i), &P, spatial_tally,
@@ -666,7 +727,7 @@ __kernel void transport(ulong key, long first_photon, long n_photons,
 
 /* Tests: the track-length estimator of given flights, by one work-item in their order
  * (numba: score_track called on each). flights: n_flights rows of 11 doubles, the fields of
- * Flight in order (the bins and the uncollided flag as whole numbers). */
+ * Flight in order (the bins and the scatterings as whole numbers). */
 __kernel void score_flights(__global const double *par, __global const long *ipar,
                             __global const double *flights, long n_flights,
                             __global long *fixed_tally)
@@ -677,7 +738,7 @@ __kernel void score_flights(__global const double *par, __global const long *ipa
     for (long i = 0; i < n_flights; i++) {
         __global const double *f = flights + i * 11;
         Flight flight = {f[0], f[1], f[2], f[3], f[4], f[5], f[6], (int)f[7], (int)f[8],
-                         f[9], (int)f[10]};
+                         f[9], (long)f[10]};
         score_track(&flight, &P, fixed_tally);
     }
 }
