@@ -499,7 +499,8 @@ INLINE double score_track(const Flight *flight, const Params *P,
     int ir = radial_bin(SQRT(c0), P);
     int step = iz_end > iz ? 1 : -1;
     double t0 = 0.0;
-    for (int j = 0; j < abs(iz_end - iz) + 1; j++) {
+    const int n_pieces = abs(iz_end - iz) + 1; /* iz moves in the loop */
+    for (int j = 0; j < n_pieces; j++) {
         double t1;
         if (iz != iz_end) { /* the piece ends on the next plane */
             int k = step > 0 ? iz + 1 : iz;
