@@ -136,6 +136,7 @@ def test_presets_units_and_reduced_coefficients():
         assert p.ior > 1 and p.source in ("Narasimhan et al. 2006", "Jensen et al. 2001")
 
 
+@pytest.mark.slow
 def test_bvh_against_brute_force():
     from scatterlib.render.intersect import intersect
     from scatterlib.render.scene import pack
@@ -176,7 +177,7 @@ def test_bvh_against_brute_force():
 
 def test_mesh_cube_renders_like_the_box(tmp_path):
     # the same unit cube as a closed OBJ mesh and as a box: same image within errors
-    from _render_util import block_z
+    from tests.helpers.render_scenes import block_z
 
     from scatterlib.render import render
 
