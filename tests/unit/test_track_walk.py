@@ -42,6 +42,7 @@ from scatterlib.tracer_numba import order_rows, score_track, space_bin
 from tests.conftest import opencl_available
 
 EPS = np.finfo(float).eps
+pytestmark = pytest.mark.slow  # 3000 flights per grid through the jitted walk, ~10 s
 
 
 # ------------------------- the reference: sorted crossings -------------------------
