@@ -421,8 +421,9 @@ def test_same_seed_order_tallies_as_numba(kw, opencl_backend):
 @pytest.mark.opencl
 @pytest.mark.parametrize("g,albedo", [(0.9, 0.5), (-0.7, 0.99)])
 def test_point_order_tallies_agree_with_other_seeds(g, albedo, opencl_backend):
-    """tests/statistical/test_opencl_chi2.py's chi-square (both tails, dof x F(dof, 31), 1e-4 per tail)
-    on the point scene's order tallies (its own cases run the pencil ones: on by default)."""
+    """tests/statistical/test_opencl_chi2.py's chi-square (both tails, dof x F(dof, 31), 1e-4 per
+    tail; bins with signal in one run only checked as in tests/helpers/compare.py) on the point
+    scene's order tallies (its own cases run the pencil ones: on by default)."""
     from tests.statistical.test_opencl_chi2 import PHOTONS, chi2_both_tails
 
     kw = dict(scene="point", g=g, albedo=albedo, photons=PHOTONS[albedo], batches=NBATCH,

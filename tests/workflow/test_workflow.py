@@ -89,6 +89,9 @@ def expected_counts(config) -> dict[str, int]:
         "merge": n_pen + n_pt,
         "inspect": n_pen + n_pt,
         "fit": n_pen,
+        # the same fits of all scattered light, for the summary's side-by-side comparison
+        **({"fit_total": n_pen} if config["fit"].get("light", "multiple") == "multiple"
+           and config["fit"].get("compare_total", True) else {}),
         "validate_pencil": n_pen,
         "validate_point": len(pt["g"]),
         "summarize": 1,
@@ -101,6 +104,11 @@ def expected_counts(config) -> dict[str, int]:
         "extremes_simulate": 2 * n_ex * len(ex["backends"]),
         "extremes_fit": n_ex,
         "extremes_study": 1,
+        # the renderer: one job per enabled report scene; the error-against-time study
+        "render": sum(1 for v in config["render"]["scenes"].values() if v["enabled"]),
+        "render_convergence_reference": 1,
+        "render_convergence_run": len(config["render"]["convergence"]["times"]),
+        "render_convergence_study": 1,
         "all": 1,
     }
 
@@ -307,6 +315,7 @@ def test_rerun_only_what_changed(tmp_path, fake_cli):
         "convergence: {enabled: false}\n"
         "lobe_errors: {enabled: false}\n"
         "extremes: {enabled: false}\n"
+        "render: {enabled: false}\n"  # its rules: tests/workflow/test_workflow_outputs.py
     )
     small.write_text(base)
     status, out = snakemake("--cores", "2", "--configfile", DEFAULT, small, env=env)
@@ -347,10 +356,11 @@ def test_rerun_only_what_changed(tmp_path, fake_cli):
         "merge": 2,
         "inspect": 2,
         "fit": 2,
+        "fit_total": 2,
         "validate_pencil": 2,
         "summarize": 1,
         "all": 1,
-        "total": 14,
+        "total": 16,
     }, out
     assert "g0_a" not in "".join(line for line in out.splitlines() if line.startswith("    output:")), out
 
@@ -378,6 +388,7 @@ def test_resume_after_kill(tmp_path, fake_cli):
         "pencil: {g: [0.0], albedo: [0.5], photons: 100, chunks: 3}\n"
         "point: {g: [0.0], albedo: [0.5], photons: 100, chunks: 3}\n"
         "convergence: {enabled: false}\nlobe_errors: {enabled: false}\nextremes: {enabled: false}\n"
+        "render: {enabled: false}\n"
     )
     argv = [sys.executable, "-m", "snakemake", "--nolock", "--cores", "1", "--configfile",
             str(DEFAULT), str(small)]

@@ -128,14 +128,11 @@ def test_hdf5_files_open_and_are_finite(paths, config):
                 if np.issubdtype(var.dtype, np.floating) and "fits.h5" != path.name:
                     assert np.all(np.isfinite(var.values)), f"{path}: {name} not finite"
         if path.name == "fits.h5":
-            # Fits mark unfitted bins with a declared _FillValue (xarray shows NaN there);
-            # the file itself holds no NaN or inf.
-            import h5py
+            # Fits hold the declared _FillValue (NaN in xarray) only where nothing was computed;
+            # a fitted bin lacking a value, a stored NaN or a non-finite attribute is a bug.
+            from scatterlib.lobes.fitfile import FitFile, missing_values
 
-            with h5py.File(path, "r") as f:
-                for name, dset in f.items():
-                    if dset.dtype.kind == "f":
-                        assert np.all(np.isfinite(dset[()])), f"{path}: {name} not finite"
+            assert missing_values(FitFile.open(path)) == {}, path
         with xr.open_dataset(path, engine="h5netcdf") as ds:
             if path.name == "sim.h5":
                 assert ds.attrs["photons"] == config[path.parts[-3]]["photons"], path
@@ -226,3 +223,28 @@ def test_study_outputs(paths, config):
         checked = [float(r["max_abs_moment_z"]) for r in rows if r["moments_checked"] == "True"]
         assert checked and max(checked) < 4.5  # 4 sigma per moment, fixed seed
         assert Path(paths.result("extremes_figure")).is_file()
+
+
+def test_render_outputs(paths, config):
+    """The renderer's report scenes (finite images, errors, PNG) and its error-against-time
+    table (one row per run, finite errors) and figure."""
+    import csv
+
+    from scatterlib.render import read_h5
+
+    render = config["render"]
+    if not render["enabled"]:
+        return
+    for name, settings in render["scenes"].items():
+        if not settings["enabled"]:
+            continue
+        img = read_h5(paths.result("render_image", render_scene=name))
+        assert np.all(np.isfinite(img.image)) and np.all(np.isfinite(img.image_err)), name
+        assert img.attrs["nonfinite_paths"] == 0 and img.attrs["truncated_paths"] == 0, name
+        assert Path(paths.result("render_png", render_scene=name)).stat().st_size > 1000, name
+    if render["convergence"]["enabled"]:
+        rows = list(csv.DictReader(open(paths.result("render_convergence_table"))))
+        assert len(rows) == len(render["convergence"]["times"])
+        assert all(np.isfinite(float(r["rms_error"])) and float(r["rms_predicted"]) > 0
+                   for r in rows)
+        assert Path(paths.result("render_convergence_figure")).stat().st_size > 10_000
