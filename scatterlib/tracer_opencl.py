@@ -30,7 +30,8 @@ import numpy as np
 
 from scatterlib.errors import ScatterlibError
 from scatterlib.kernel_params import (
-    NSC, PATH_LEN, n_radiance, n_radiance_blocks, n_space, n_spatial_rows, opencl_defines,
+    NSC, NTAL, PATH_LEN, n_radiance, n_radiance_blocks, n_space, n_spatial_rows,
+    opencl_defines,
 )
 
 KERNEL_PATH = Path(__file__).with_name("kernels") / "transport.cl"
@@ -115,10 +116,13 @@ def _program(device, record_path: int):
         queue = cl.CommandQueue(ctx)
         prg = None
         if pocl_cpu(device):  # the C library's log; fall back to OpenCL's if it fails
+            # Only a failed build, launch or smoke result falls back: a Python error in the
+            # smoke test itself must surface, or every run silently gets OpenCL's log
+            # (paths then differ from numba's by an ulp).
             try:
                 prg = cl.Program(ctx, kernel_source(record_path, True)).build()
                 _smoke_test(ctx, queue, prg)
-            except Exception:  # noqa: BLE001 - any failure: use the portable build
+            except (cl.Error, SmokeTestFailed):
                 prg = None
         if prg is None:
             try:
@@ -128,6 +132,10 @@ def _program(device, record_path: int):
                                       f"{str(exc).strip().splitlines()[-1]}") from None
         _PROGRAMS[key] = (ctx, queue, prg)
     return _PROGRAMS[key]
+
+
+class SmokeTestFailed(RuntimeError):
+    """The C-library-log build ran one photon and got a wrong result."""
 
 
 def _smoke_test(ctx, queue, prg) -> None:
@@ -152,7 +160,7 @@ def _smoke_test(ctx, queue, prg) -> None:
     cl.enqueue_copy(queue, phot, pbuf)
     queue.finish()
     if not (phot[SC_ABS] == 1.0 and phot[PH_EVENTS] == 1 and 0 < phot[SC_R2] < 1e3):
-        raise RuntimeError("smoke test failed")
+        raise SmokeTestFailed("smoke test failed")
 
 
 class OpenCLBackend:

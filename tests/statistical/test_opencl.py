@@ -78,6 +78,24 @@ def test_kernel_gets_every_index_constant():
     assert "#define P_" not in body and "#define T_" not in body and "#define PATH_" not in body
 
 
+@needs_device
+def test_pocl_cpu_builds_with_the_c_library_log():
+    """On PoCL's CPU device the kernel is built with the C library's log (the one numba
+    calls) only if that build passes its smoke test; a failure there silently selects the
+    portable build with OpenCL's log, whose paths differ from numba's by an ulp. The smoke
+    test must pass on its own (it once died of a missing import, swallowed by the fallback)."""
+    from scatterlib.tracer_opencl import _import_cl, _smoke_test, kernel_source, pocl_cpu
+    from scatterlib.tracer_opencl import select_device
+
+    device = select_device()
+    if not pocl_cpu(device):
+        pytest.skip("the C library's log is used on PoCL's CPU device only")
+    cl = _import_cl()
+    ctx = cl.Context([device])
+    prg = cl.Program(ctx, kernel_source(0, True)).build()
+    _smoke_test(ctx, cl.CommandQueue(ctx), prg)  # raises on failure
+
+
 # ---------------------------------------------------------------------------------------
 # same photons as numba: recorded paths
 

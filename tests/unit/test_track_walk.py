@@ -328,7 +328,8 @@ def test_opencl_walk_equals_numba_walk(scene, extra):
             for a in (par, ipar, np.array(rows, dtype=np.float64))]
     fixed = np.zeros(nrows * ns, np.int64)
     fixed_buf = cl.Buffer(ctx, mf.READ_WRITE | mf.COPY_HOST_PTR, hostbuf=fixed)
-    prg.score_flights(queue, (1,), (1,), *bufs[:2], bufs[2], np.int64(len(rows)), fixed_buf)
+    cl.Kernel(prg, "score_flights")(queue, (1,), (1,), *bufs[:2], bufs[2], np.int64(len(rows)),
+                                     fixed_buf)
     cl.enqueue_copy(queue, fixed, fixed_buf)
     queue.finish()
     kernel = fixed.reshape(nrows, ns) / FIXED_SCALE
