@@ -103,10 +103,6 @@ def n_radiance_blocks(ipar: np.ndarray) -> int:
     return 3 if ipar[I_ORDERS] != 0 else 1
 
 
-def crossings_buffer_len(ipar: np.ndarray) -> int:
-    """Crossings a flight can have with the grid's boundaries, plus its two ends."""
-    return int(2 * ipar[I_N1] + ipar[I_N2] + 1 + 2)
-
 
 def opencl_defines() -> str:
     """The index constants of this module as OpenCL ``#define`` lines.
