@@ -29,6 +29,19 @@ from tests.conftest import require_opencl, simulate
 
 LATENCY_S = 10.0
 
+# The end of each script below: run its work(args) as a scatterlib command, through
+# scatterlib.cli.main (its handlers, its exit statuses).
+AS_COMMAND = """
+class Parser:
+    def parse_args(self, argv):
+        class Args:
+            func = staticmethod(work)
+        return Args()
+
+cli.build_parser = lambda: Parser()
+sys.exit(cli.main([]))
+"""
+
 # A command whose work is a loop of short steps; the signal arrives while Python runs a
 # finalizer (an object's __del__, as h5py's weakref callbacks), where a KeyboardInterrupt is
 # "ignored" by Python. Run through scatterlib.cli.main with SIGTERM/SIGINT made reliable.
@@ -50,15 +63,6 @@ def work(args):
         time.sleep(0.01)
     print("work finished", file=sys.stderr)
     return 0
-
-class Parser:
-    def parse_args(self, argv):
-        class Args:
-            func = staticmethod(work)
-        return Args()
-
-cli.build_parser = lambda: Parser()
-sys.exit(cli.main([]))
 """
 
 
@@ -68,7 +72,7 @@ def test_interrupt_inside_a_finalizer_is_not_lost(tmp_path, sig):
     "Exception ignored"); merge lost SIGTERM that way about one time in six and ran on. The CLI
     re-raises it until main() catches it: exit 130 within a second, one line, no noise."""
     script = tmp_path / "lost.py"
-    script.write_text(LOST_INTERRUPT)
+    script.write_text(LOST_INTERRUPT + AS_COMMAND)
     t0 = time.perf_counter()
     proc = subprocess.run([sys.executable, str(script), sig], capture_output=True, text=True,
                           timeout=60)
@@ -96,15 +100,6 @@ def work(args):
         raise SystemError("<built-in function iterate> returned a result with an exception set")
     print("work finished", file=sys.stderr)
     return 0
-
-class Parser:
-    def parse_args(self, argv):
-        class Args:
-            func = staticmethod(work)
-        return Args()
-
-cli.build_parser = lambda: Parser()
-sys.exit(cli.main([]))
 """
 
 
@@ -114,7 +109,7 @@ def test_interrupt_turned_into_another_error_is_an_interrupt(tmp_path, sig):
     command ends as interrupted: one line, exit 130, no traceback (merge once printed a
     SystemError traceback and died of the re-raise timer's SIGALRM)."""
     script = tmp_path / "converted.py"
-    script.write_text(CONVERTED_INTERRUPT)
+    script.write_text(CONVERTED_INTERRUPT + AS_COMMAND)
     proc = subprocess.run([sys.executable, str(script), sig], capture_output=True, text=True,
                           timeout=60)
     assert proc.returncode == 130, proc.stderr

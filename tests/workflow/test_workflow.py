@@ -9,7 +9,6 @@ The real reduced sweep runs in .ci/run (see docs/workflow.md).
 
 from __future__ import annotations
 
-import importlib.util
 import os
 import re
 import shlex
@@ -24,22 +23,12 @@ from pathlib import Path
 import pytest
 import yaml
 
+from tests.helpers.workflow_layout import layout
+
 ROOT = Path(__file__).resolve().parents[2]
 DEFAULT = ROOT / "config" / "config.yaml"
 CI = ROOT / "config" / "ci.yaml"
 
-
-def _load_layout():
-    """workflow/layout.py, the workflow's results layout (plain Python)."""
-    spec = importlib.util.spec_from_file_location("scatterlib_workflow_layout",
-                                                  ROOT / "workflow" / "layout.py")
-    module = importlib.util.module_from_spec(spec)
-    sys.modules[spec.name] = module
-    spec.loader.exec_module(module)
-    return module
-
-
-layout = _load_layout()
 
 
 def snakemake(*args, env=None, timeout=120):

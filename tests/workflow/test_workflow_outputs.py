@@ -13,7 +13,6 @@ xarray and holds only finite numbers; every figure folder holds PNGs; the report
 
 from __future__ import annotations
 
-import importlib.util
 import os
 import subprocess
 import sys
@@ -23,24 +22,14 @@ import numpy as np
 import pytest
 import yaml
 
+from tests.helpers.workflow_layout import layout
+
 ROOT = Path(__file__).resolve().parents[2]
 RESULTS = os.environ.get("SCATTERLIB_WORKFLOW_RESULTS")
 # .ci/run runs these after the workflow; before it (scripts/test.sh) they skip, also under CI
 pytestmark = [pytest.mark.skipif(not RESULTS, reason="set SCATTERLIB_WORKFLOW_RESULTS to a workflow outdir"),
               pytest.mark.ci_may_skip]
 
-
-def _load_layout():
-    """workflow/layout.py: the results layout the rules write (one source for both)."""
-    spec = importlib.util.spec_from_file_location("scatterlib_workflow_layout",
-                                                  ROOT / "workflow" / "layout.py")
-    module = importlib.util.module_from_spec(spec)
-    sys.modules[spec.name] = module
-    spec.loader.exec_module(module)
-    return module
-
-
-layout = _load_layout()
 
 
 @pytest.fixture(scope="module")
