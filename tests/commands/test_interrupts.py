@@ -147,8 +147,8 @@ def interrupt(argv, sig, cwd, started, settle):
 
 OPENCL_LATENCY = pytest.mark.xfail(
     strict=True, reason="the OpenCL backend waits for a whole enqueued batch (every launch of "
-    "it) in one blocking event wait, so a signal is handled minutes later (185 s measured); "
-    "see the tests15 note")
+    "it) in one blocking event wait, so a signal is handled minutes later (185 s measured on the "
+    "2-core development machine)")
 
 
 @pytest.mark.slow
