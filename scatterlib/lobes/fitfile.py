@@ -498,6 +498,8 @@ def _absent(arr, where):
         bad = ~np.isfinite(sel)
     else:
         bad = sel < 0
+    if bad.size == 0:  # no bin selected (e.g. nothing fitted: no multiply scattered light)
+        return 0
     return int(np.count_nonzero(bad.reshape(bad.shape[0], -1).any(axis=1)))
 
 

@@ -150,6 +150,24 @@ def test_missing_values_finds_holes_in_fitted_bins(fitted, tmp_path):
     # not computed, so not missing: MCMC of a bin not selected, anything of an unfitted bin
     assert np.isnan(ff.param("de", "free", "kappa", "mcmc_median")[2, 0]) and np.isnan(ff.param("de", "free", "kappa")[0, 0])
 
+def test_missing_values_of_a_file_with_no_fitted_bin(tmp_path):
+    """Albedo 0: no multiply scattered light, so no bin is fitted; the file lacks nothing and
+    the extreme study's count reads it (it raised on the empty selection once)."""
+    from scatterlib.io import write_result
+    from scatterlib.studies.extremes import fit_summary
+    from tests.conftest import simulate
+
+    sim = write_result(tmp_path / "a0.h5", simulate(scene="pencil", g=0.9, albedo=0.0, photons=2000,
+                                                    seed=5, grid={"n_rho": 3, "n_z": 4, "n_theta": 6,
+                                                                  "n_phi": 6}))
+    out = tmp_path / "a0.fits.h5"
+    assert main(["fit", str(sim), "-o", str(out), "--mcmc", "none", "--jobs", "1", "-q"]) == 0
+    ff = FF.FitFile.open(out)
+    assert not np.any(ff.bin("fitted") > 0)
+    assert FF.missing_values(ff) == {}
+    assert fit_summary(str(out))["fit_nonfinite_values"] == 0
+
+
 def test_extreme_study_counts_missing_values(fitted, tmp_path):
     from scatterlib.studies.extremes import fit_summary
 
