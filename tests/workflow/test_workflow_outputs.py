@@ -164,6 +164,12 @@ def test_report_embeds_every_figure(outdir, paths, config):
                                 ("extremes", "extremes_study", "extremes_figure")):
         if config[study]["enabled"]:
             figures.append((Path(paths.result(figure)), rule))
+    render = config["render"]
+    if render["enabled"]:  # the report's rendered scenes and the renderer's error against time
+        figures += [(Path(paths.result("render_png", render_scene=name)), "render")
+                    for name, scene in render["scenes"].items() if scene["enabled"]]
+        if render["convergence"]["enabled"]:
+            figures.append((Path(paths.result("render_convergence_figure")), "render_convergence_study"))
     assert {rule for _, rule in figures} == {rule for rule, _, _ in DECLARATIONS}, "a figure rule is missing"
     listed = {f for sub in categories.values() for files in sub.values() for f in files}
     for fig, rule in figures:
