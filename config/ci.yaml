@@ -57,14 +57,16 @@ resources:
 
 # The renderer's scenes and error-against-time study, tiny: a second or two each.
 render:
+  # Fixed samples per pixel (about a second each here), not `time`: the same images come out
+  # of every run, so the SLURM run's can be compared with the local run's bit for bit.
   scenes:
-    beam_milk: {enabled: true, time: 1, spp: null, exposure: 0}
-    beam_orange: {enabled: true, time: 1, spp: null, exposure: 8}
-    sphere_milk: {enabled: true, time: 1, spp: null, exposure: 0}
-    sphere_orange: {enabled: true, time: 1, spp: null, exposure: 0}
-    cube_apple: {enabled: true, time: 1, spp: null, exposure: 0}
-    cube_orange: {enabled: true, time: 1, spp: null, exposure: 0}
-    rich: {enabled: true, time: 1, spp: null, exposure: 0}
+    beam_milk: {enabled: true, time: null, spp: 2, exposure: 0}
+    beam_orange: {enabled: true, time: null, spp: 32, exposure: 8}
+    sphere_milk: {enabled: true, time: null, spp: 4, exposure: 0}
+    sphere_orange: {enabled: true, time: null, spp: 64, exposure: 0}
+    cube_apple: {enabled: true, time: null, spp: 4, exposure: 0}
+    cube_orange: {enabled: true, time: null, spp: 16, exposure: 0}
+    rich: {enabled: true, time: null, spp: 2, exposure: 0}
   convergence:
     reference_time: 6
     times: [0.5, 1, 2]

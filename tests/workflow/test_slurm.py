@@ -41,10 +41,16 @@ DEFAULT_CONFIG = ROOT / "config" / "config.yaml"
 SLURM_LOCAL = ["--profile", "profiles/slurm-local", "--workflow-profile", "profiles/slurm"]
 
 # Values that measure wall-clock time, not the computation; everything else must be equal.
-TIME_ATTRS = {"created_utc", "trace_seconds", "fit_seconds"}
-TIME_COLUMNS = {"seconds", "fom", "fom_median", "fom_ratio_to_best", "seconds_at_max"}
+TIME_ATTRS = {"created_utc", "trace_seconds", "fit_seconds", "mcmc_cpu_seconds",
+              "created", "seconds", "paths_per_second", "samples_per_second"}  # (render: created..)
+TIME_COLUMNS = {"seconds", "fom", "fom_median", "fom_ratio_to_best", "seconds_at_max",
+                "seconds_median", "seconds_min", "seconds_max", "fom_min", "fom_max",
+                "time_exponent", "rank", "resolved_vs_next", "p_if_equal"}
 # Figures whose axes are trace times (error against time, figure of merit).
 TIME_FIGURES = {"convergence"}
+# Outputs that are time-limited by design (renders stopped after so many seconds): their
+# samples depend on the machine's speed at the time, so only their presence is compared.
+TIME_LIMITED_DIRS = {("render", "convergence")}
 # inspect's text: creation time, and collisions per second of the trace.
 TIME_TEXT = [re.compile(r"created \S+"), re.compile(r"in [0-9.]+ s \([^)]*\)")]
 # Bookkeeping of snakemake and of the runs, not outputs of the workflow.
@@ -116,6 +122,11 @@ def compare_csv(a: Path, b: Path, swap) -> list[str]:
     rb = list(csv.DictReader(b.read_text().splitlines()))
     if len(ra) != len(rb) or (ra and set(ra[0]) != set(rb[0])):
         return [f"{a}: rows or columns differ"]
+
+    def key(row):  # rows in the order of their other columns (a ranking by time reorders them)
+        return tuple(v for k, v in row.items() if k not in TIME_COLUMNS)
+
+    ra, rb = sorted(ra, key=key), sorted(rb, key=key)
     return [f"{a}: row {i} column {k}: {x[k]!r} against {y[k]!r}"
             for i, (x, y) in enumerate(zip(ra, rb)) for k in x
             if k not in TIME_COLUMNS and x[k] != y[k]]
@@ -171,6 +182,8 @@ def compare_outdirs(local: Path, other: Path, local_name: str, other_name: str) 
     compared = 0
     for rel in sorted(files_a & files_b):
         if rel.suffix in (".png", ".pdf") and rel.stem in TIME_FIGURES:
+            continue
+        if rel.parts[:2] in TIME_LIMITED_DIRS:
             continue
         compare = COMPARE.get(rel.suffix, compare_bytes)
         # compare(a, b, swap): swap rewrites names in the OTHER run's text to the local names
