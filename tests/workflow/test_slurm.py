@@ -45,7 +45,7 @@ TIME_ATTRS = {"created_utc", "trace_seconds", "fit_seconds", "mcmc_cpu_seconds",
               "created", "seconds", "paths_per_second", "samples_per_second"}  # (render: created..)
 TIME_COLUMNS = {"seconds", "fom", "fom_median", "fom_ratio_to_best", "seconds_at_max",
                 "seconds_median", "seconds_min", "seconds_max", "fom_min", "fom_max",
-                "time_exponent", "rank", "resolved_vs_next", "p_if_equal"}
+                "time_exponent", "error_exponent", "rank", "resolved_vs_next", "p_if_equal"}
 # Figures whose axes are trace times (error against time, figure of merit).
 TIME_FIGURES = {"convergence"}
 # Outputs that are time-limited by design (renders stopped after so many seconds): their
