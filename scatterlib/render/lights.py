@@ -30,7 +30,7 @@ from scatterlib.render.layout import (
 from scatterlib.render.schema import (
     SceneError, check_keys, choice, loc, mapping, number, rgb, vector,
 )
-from scatterlib.render.shapes import frame_from_normal
+from scatterlib.render.shapes import rectangle_params
 from scatterlib.rng import next_uniform
 
 LIGHT_TYPES = ("beam", "spot", "sphere", "rectangle", "environment")
@@ -104,17 +104,7 @@ def parse_light(i: int, data, where: str) -> Light:
         p["radius"] = number(d, "radius", where, minimum=0.0, open_min=True)
         p["radiance"] = rgb(d, "radiance", where)
     elif typ == "rectangle":
-        p["center"] = vector(d, "center", where)
-        p["normal"] = vector(d, "normal", where, nonzero=True)
-        size = vector(d, "size", where, n=2)
-        if np.any(size <= 0):
-            raise SceneError(f"{loc(where, 'size')}: both sizes must be > 0, got {size.tolist()}")
-        p["size"] = size
-        up = vector(d, "up", where, nonzero=True) if "up" in d else None
-        u, v = frame_from_normal(p["normal"], up)
-        if u is None:
-            raise SceneError(f"{loc(where, 'up')}: must not be parallel to the normal")
-        p["u"], p["v"] = u, v
+        p.update(rectangle_params(d, where))
         p["radiance"] = rgb(d, "radiance", where)
     else:
         p["radiance"] = rgb(d, "radiance", where)

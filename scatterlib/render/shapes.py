@@ -203,17 +203,7 @@ def parse_shape(i: int, data, media: dict, scene_dir: Path, where: str) -> Shape
         p["rotation"] = vector(d, "rotation", where, [0, 0, 0])
         p["rotation_matrix"] = rotation_matrix(p["rotation"])
     elif typ == "rectangle":
-        p["center"] = vector(d, "center", where)
-        p["normal"] = vector(d, "normal", where, nonzero=True)
-        size = vector(d, "size", where, n=2)
-        if np.any(size <= 0):
-            raise SceneError(f"{loc(where, 'size')}: both sizes must be > 0, got {size.tolist()}")
-        p["size"] = size
-        up = vector(d, "up", where, nonzero=True) if "up" in d else None
-        u, v = frame_from_normal(p["normal"], up)
-        if u is None:
-            raise SceneError(f"{loc(where, 'up')}: must not be parallel to the normal")
-        p["u"], p["v"] = u, v
+        p.update(rectangle_params(d, where))
     elif typ == "mesh":
         from scatterlib.render.mesh import read_mesh
 
@@ -277,3 +267,21 @@ def parse_shape(i: int, data, media: dict, scene_dir: Path, where: str) -> Shape
         if "boundary" in d:
             raise SceneError(f"{loc(where, 'boundary')}: only medium containers have a boundary")
     return shape
+
+
+def rectangle_params(d: dict, where: str) -> dict:
+    """center, normal, size [w, h] and the in-plane frame (u, v) of a rectangle entry of a
+    scene file (a shape or an area light), validated; one-line SceneError otherwise."""
+    p = {}
+    p["center"] = vector(d, "center", where)
+    p["normal"] = vector(d, "normal", where, nonzero=True)
+    size = vector(d, "size", where, n=2)
+    if np.any(size <= 0):
+        raise SceneError(f"{loc(where, 'size')}: both sizes must be > 0, got {size.tolist()}")
+    p["size"] = size
+    up = vector(d, "up", where, nonzero=True) if "up" in d else None
+    u, v = frame_from_normal(p["normal"], up)
+    if u is None:
+        raise SceneError(f"{loc(where, 'up')}: must not be parallel to the normal")
+    p["u"], p["v"] = u, v
+    return p
