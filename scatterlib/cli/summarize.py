@@ -15,7 +15,15 @@ every point-scene group (``scatterlib validate``) and writes, into one directory
 - ``lobe_model_chi2.png/pdf``: the median reduced chi^2 of both models against albedo, per g,
   one row per light;
 - ``validation.csv``: all validation tables in one, and ``validation_errors.png/pdf``: each
-  approximation's RMS relative error against the exact solution, near and far, against albedo.
+  approximation's RMS relative error against the exact solution, near and far, against albedo;
+- ``order_shares.csv``: every pencil point's fluence by scattering order integrated over the
+  regions near the source, on the axis and over the grid (the validation's ``order_shares.csv``,
+  gathered), and ``order_shares.png/pdf``: each order's share of the fluence against g, one
+  line per albedo, per region, next to the infinite medium's all-space share a^k (1 - a), and
+  the part of the all-space fluence each region holds;
+- ``single_dominance.csv`` and ``single_dominance.png/pdf``: how far along the axis and across
+  the beam the once-scattered light carries more fluence than all higher orders together,
+  against g and albedo.
 
 The command only gathers numbers the other commands computed; it fits nothing.
 """
@@ -33,7 +41,6 @@ import numpy as np
 from scatterlib.errors import ScatterlibError
 from scatterlib.plotting import pyplot, save_figure
 
-NEAR_RADIUS = 1.0  # mfp: "near the source" as in the lobe-model study
 LOBE_COLUMNS = ("light", "g", "albedo", "variant", "region", "n_bins", "frac_de_better",
                 "median_chi2_red_sg", "median_chi2_red_de", "file")
 STATS_COLUMNS = ("n_bins", "frac_de_better", "median_chi2_red_sg", "median_chi2_red_de")
@@ -48,8 +55,9 @@ def register(sub) -> None:
     p.add_argument("--fits", nargs="*", default=[], metavar="FITS.h5",
                    help="fit files written by scatterlib fit")
     p.add_argument("--validation", nargs="*", default=[], metavar="DIR_OR_CSV",
-                   help="validation_table.csv files or directories holding one "
-                        "(directories without one are skipped)")
+                   help="validation_table.csv files or directories holding one, and/or the "
+                        "order_shares.csv and single_dominance.csv of pencil validations "
+                        "(directories without any are skipped)")
     p.add_argument("--out-dir", required=True, help="output directory (written atomically)")
     p.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
     p.set_defaults(func=run)
@@ -67,7 +75,7 @@ def lobe_rows(path: str) -> list[dict]:
     ff = FitFile.open(path)
     g, albedo, light = float(ff.source("g")), float(ff.source("albedo")), ff.light
     rho, z = np.meshgrid(ff.rho, ff.z, indexing="ij")
-    near = np.hypot(rho, z) < NEAR_RADIUS
+    near = np.hypot(rho, z) < _near_radius()
     rows = []
     for variant in VARIANTS:
         if not (ff.has("sg", variant) and ff.has("de", variant)):
@@ -88,23 +96,56 @@ def lobe_rows(path: str) -> list[dict]:
     return rows
 
 
+VALIDATION_TABLE = "validation_table.csv"
+
+
+def _near_radius() -> float:
+    """mfp: "near the source", bins with centre r below it (the order shares' region too)."""
+    from scatterlib.validate.shares import NEAR_RADIUS  # imported late: scatterlib.validate is slow
+
+    return NEAR_RADIUS
+
+
+def _tables() -> tuple[str, str, str]:
+    """The table kinds summarize gathers: validation, order shares, single dominance."""
+    from scatterlib.validate.shares import DOMINANCE_TABLE, SHARE_TABLE
+
+    return VALIDATION_TABLE, SHARE_TABLE, DOMINANCE_TABLE
+
+
+def _read_table(path: str, header):
+    with open(path, newline="") as fh:
+        reader = csv.DictReader(line for line in fh if not line.startswith("#"))
+        if header is not None and list(reader.fieldnames or []) != header:
+            raise ScatterlibError(f"{path}: columns differ from the other tables of its kind")
+        return list(reader.fieldnames or []), list(reader)
+
+
+def read_tables(items: list[str]) -> dict[str, tuple[list[str], list[dict]]]:
+    """(header, rows) of each table kind (:func:`_tables`), gathered from every item: a
+    directory (each kind it holds) or a file named after its kind (any other name counts as a
+    validation table). Directories holding none are skipped."""
+    tables = _tables()
+    found: dict[str, tuple[list[str] | None, list[dict]]] = {name: (None, []) for name in tables}
+    for item in items:
+        if os.path.isdir(item):
+            paths = [(name, os.path.join(item, name)) for name in tables]
+            paths = [(name, p) for name, p in paths if os.path.isfile(p)]
+        else:
+            if not os.path.isfile(item):
+                raise ScatterlibError(f"no validation table at {item}")
+            base = os.path.basename(item)
+            paths = [(base if base in tables else VALIDATION_TABLE, item)]
+        for name, path in paths:
+            header, rows = found[name]
+            header, more = _read_table(path, header)
+            found[name] = (header, rows + more)
+    return {name: (header or [], rows) for name, (header, rows) in found.items()}
+
+
 def read_validation(items: list[str]) -> tuple[list[str], list[dict]]:
     """Rows of every validation_table.csv given (files, or directories holding one)."""
-    header, rows = None, []
-    for item in items:
-        path = os.path.join(item, "validation_table.csv") if os.path.isdir(item) else item
-        if not os.path.isfile(path):
-            if os.path.isdir(item):
-                continue  # e.g. a pencil validation directory: figures only
-            raise ScatterlibError(f"no validation table at {path}")
-        with open(path, newline="") as fh:
-            reader = csv.DictReader(line for line in fh if not line.startswith("#"))
-            if header is None:
-                header = list(reader.fieldnames or [])
-            elif list(reader.fieldnames or []) != header:
-                raise ScatterlibError(f"{path}: columns differ from the other validation tables")
-            rows += list(reader)
-    return header or [], rows
+    return read_tables(items)[VALIDATION_TABLE]
 
 
 def _write_csv(path, columns, rows, comment=None):
@@ -156,8 +197,8 @@ def _lobe_dataset(rows):
         {k: (dims, v, {"long_name": long[k], "units": "1"}) for k, v in data.items()},
         coords={"light": lights, "variant": variants, "region": regions, "g": gs, "albedo": als},
         attrs={"title": "scatterlib sweep summary: lobe models",
-               "near_radius_mfp": NEAR_RADIUS,
-               "region_near": f"bins with sqrt(rho^2 + z^2) < {NEAR_RADIUS} mfp"},
+               "near_radius_mfp": _near_radius(),
+               "region_near": f"bins with sqrt(rho^2 + z^2) < {_near_radius()} mfp"},
     )
     return ds
 
@@ -186,7 +227,7 @@ def fig_wins(ds, out):
             ax.set_yticks(range(ds.sizes["g"]), [f"{x:g}" for x in ds["g"].values])
             ax.set_xlabel("albedo")
             ax.set_ylabel("g")
-            where = "all fitted bins" if reg == "all" else rf"$r$ < {NEAR_RADIUS:g} mfp"
+            where = "all fitted bins" if reg == "all" else rf"$r$ < {_near_radius():g} mfp"
             ax.set_title(f"{LIGHT_TITLES.get(light, light)}\nlobe axis {v}; {where}", fontsize=9)
     fig.colorbar(im, ax=axes, shrink=0.8,
                  label=r"fraction of bins where DE has lower $\chi^2_\nu$ than SG")
@@ -252,12 +293,121 @@ def fig_validation(rows, out):
     return True
 
 
+def _check_points(rows, what):
+    """Stop when two files hold the same pencil point (each point once per table kind)."""
+    seen = {}
+    for r in rows:
+        key = (float(r["g"]), float(r["albedo"]))
+        if seen.setdefault(key, r["file"]) != r["file"]:
+            raise ScatterlibError(f"two {what} of g = {key[0]:g}, albedo = {key[1]:g}: "
+                                  f"{seen[key]} and {r['file']}")
+
+
+def _by_albedo(rows):
+    """Albedos (ascending) and one colour each."""
+    plt = pyplot()
+    albedos = sorted({float(r["albedo"]) for r in rows})
+    return albedos, plt.cm.viridis(np.linspace(0, 0.85, len(albedos)))
+
+
+def fig_order_shares(rows, out):
+    """Each order's share of the fluence against g, one line per albedo, one column per
+    region; dashed: the infinite medium's all-space share; last row: the part of the all-space
+    fluence 1/(1 - a) that each region holds."""
+    from scatterlib.validate.shares import REGION_TITLES, REGIONS
+
+    plt = pyplot()
+    orders = sorted({(int(r["order"]), int(r["or_more"])) for r in rows})
+    label = {(int(r["order"]), int(r["or_more"])): r["label"] for r in rows}
+    regions = [x for x in REGIONS if any(r["region"] == x for r in rows)]
+    albedos, colors = _by_albedo(rows)
+    fig, axes = plt.subplots(len(orders) + 1, len(regions), figsize=(4.3 * len(regions), 2.5 * (len(orders) + 1)),
+                             squeeze=False, sharex=True, constrained_layout=True)
+    for j, region in enumerate(regions):
+        for i, (k, more) in enumerate(orders):
+            ax = axes[i, j]
+            for a, c in zip(albedos, colors):
+                pts = sorted((float(r["g"]), float(r["share"]), float(r["share_err"]), float(r["all_space_share"]))
+                             for r in rows if r["region"] == region and float(r["albedo"]) == a
+                             and (int(r["order"]), int(r["or_more"])) == (k, more))
+                if not pts:
+                    continue
+                g, sh, err, exact = map(np.asarray, zip(*pts))
+                ax.errorbar(g, sh, yerr=err, fmt="o-", color=c, ms=4, capsize=2, label=f"albedo {a:g}")
+                ax.axhline(exact[0], color=c, ls="--", lw=0.9)
+            ax.set_ylim(bottom=0)
+            ax.grid(alpha=0.3)
+            if j == 0:
+                ax.set_ylabel(f"share: {label[(k, more)]}", fontsize=9)
+            if i == 0:
+                ax.set_title(REGION_TITLES[region], fontsize=10)
+        ax = axes[-1, j]
+        for a, c in zip(albedos, colors):
+            pts = sorted({(float(r["g"]), float(r["region_integral"]) * (1.0 - a)) for r in rows
+                          if r["region"] == region and float(r["albedo"]) == a})
+            if pts:
+                ax.plot(*zip(*pts), "s-", color=c, ms=4)
+        ax.set_ylim(0, 1.05)
+        ax.grid(alpha=0.3)
+        ax.set_xlabel("Henyey-Greenstein g")
+        if j == 0:
+            ax.set_ylabel("region's part of the\nall-space fluence 1/(1-a)", fontsize=9)
+    axes[0, 0].legend(fontsize=7)
+    fig.suptitle("Share of the pencil beam's fluence by scattering order (region integrals of the "
+                 "bin averages; error bars: upper bounds of 1σ)\ndashed: infinite medium, all "
+                 "space, $a^k(1-a)$ ($k$ or more: $a^k$); the grid holds the part of the light "
+                 "shown in the last row", fontsize=10)
+    save_figure(fig, os.path.join(out, "order_shares"))
+
+
+def fig_single_dominance(rows, out):
+    """How far the once-scattered light dominates, against g, one line per albedo: along the
+    axis and across the beam; bounds where it dominates throughout the grid or nowhere."""
+    plt = pyplot()
+    directions = [d for d in ("axis", "radial") if any(r["direction"] == d for r in rows)]
+    albedos, colors = _by_albedo(rows)
+    marker = {"crossed": "o", "single_throughout": "^", "multiple_throughout": "v"}
+    fig, axes = plt.subplots(1, len(directions), figsize=(5.2 * len(directions), 4.0), squeeze=False,
+                             constrained_layout=True)
+    for ax, d in zip(axes[0], directions):
+        along = sorted({r["along"] for r in rows if r["direction"] == d})
+        for a, c in zip(albedos, colors):
+            pts = sorted((float(r["g"]), float(r["distance"]), r["status"], int(r["resolved"]))
+                         for r in rows if r["direction"] == d and float(r["albedo"]) == a
+                         and r["distance"] not in ("", "nan"))
+            if not pts:
+                continue
+            ax.plot([p[0] for p in pts], [p[1] for p in pts], "-", color=c, lw=1, label=f"albedo {a:g}")
+            for g, dist, status, resolved in pts:
+                ax.plot([g], [dist], marker.get(status, "x"), color=c, ms=6,
+                        mfc=c if resolved else "none")
+        for status, m in marker.items():
+            ax.plot([], [], m, color="grey", label=status.replace("_", " "))
+        ax.set_ylim(bottom=0)
+        ax.grid(alpha=0.3)
+        ax.set_xlabel("Henyey-Greenstein g")
+        ax.set_ylabel(f"{'depth z' if d == 'axis' else 'distance ρ'} where single = multiple [mfp]")
+        ax.set_title(f"{'along the beam' if d == 'axis' else 'across the beam'} ({', '.join(along)})",
+                     fontsize=10)
+        ax.legend(fontsize=7)
+    fig.suptitle("Extent of the region where once-scattered light carries more fluence than all "
+                 "higher orders together\n(▲: throughout the grid, a lower bound; ▼: nowhere, an "
+                 "upper bound; open: ratio not known to 30 %)", fontsize=10)
+    save_figure(fig, os.path.join(out, "single_dominance"))
+
+
 def run(args) -> int:
     pyplot()  # headless backend before any figure
     if not args.fits and not args.validation:
         raise ScatterlibError("nothing to summarise: give --fits and/or --validation")
     lobe = [row for path in args.fits for row in lobe_rows(path)]
-    header, val = read_validation(args.validation)
+    tables = read_tables(args.validation)
+    header, val = tables[VALIDATION_TABLE]
+    from scatterlib.validate import shares as order_tables
+
+    share_header, share_rows = tables[order_tables.SHARE_TABLE]
+    dominance_header, dominance_rows = tables[order_tables.DOMINANCE_TABLE]
+    _check_points([r for r in share_rows if r["region"] == "grid" and r["order"] == "0"], "order-share tables")
 
     final = os.path.abspath(args.out_dir)
     parent = os.path.dirname(final)
@@ -272,7 +422,7 @@ def run(args) -> int:
             _write_csv(os.path.join(tmp, "lobe_models.csv"), LOBE_COLUMNS, lobe,
                        comment="Per fitted light and pencil point: bins where both lobe models were fitted, "
                                "fraction where DE has the lower reduced chi^2 than SG, median "
-                               f"reduced chi^2 of each; region near: sqrt(rho^2+z^2) < {NEAR_RADIUS:g} mfp.")
+                               f"reduced chi^2 of each; region near: sqrt(rho^2+z^2) < {_near_radius():g} mfp.")
             ds = _lobe_dataset(lobe)
             ds.to_netcdf(os.path.join(tmp, "lobe_models.h5"), engine="h5netcdf")
             fig_wins(ds, tmp)
@@ -284,6 +434,19 @@ def run(args) -> int:
                                "per (g, albedo, model).")
             fig_validation(val, tmp)
             _say(args, f"validation: {len(val)} rows")
+        if share_rows:
+            key = lambda r: (float(r["g"]), float(r["albedo"]))  # noqa: E731
+            share_rows.sort(key=key)  # stable: region and order stay in the validation's order
+            _write_csv(os.path.join(tmp, order_tables.SHARE_TABLE), share_header, share_rows,
+                       comment=order_tables.SHARE_DESCRIPTION)
+            fig_order_shares(share_rows, tmp)
+            n = len({key(r) for r in share_rows})
+            _say(args, f"order shares: {n} pencil points")
+        if dominance_rows:
+            dominance_rows.sort(key=lambda r: (float(r["g"]), float(r["albedo"])))
+            _write_csv(os.path.join(tmp, order_tables.DOMINANCE_TABLE), dominance_header,
+                       dominance_rows, comment=order_tables.DOMINANCE_DESCRIPTION)
+            fig_single_dominance(dominance_rows, tmp)
         os.chmod(tmp, 0o755)
         if os.path.isdir(final):
             shutil.rmtree(final)

@@ -16,7 +16,12 @@ def register(sub) -> None:
                     "classical diffusion, Grosjean (moment and d'Eon D) and the exact transport "
                     "solution, plus chi^2 of the simulation against exact. Pencil files: vector "
                     "irradiance arrows and a fluence-ratio map against the diffusion "
-                    "approximation. Writes PNG+PDF figures and validation_table.csv/.h5.")
+                    "approximation; with order tallies, maps of each scattering order's share of the "
+                    "fluence, and order_shares.csv (each order's fluence integrated over regions "
+                    "near the source, on the axis and over the grid, its share, and the "
+                    "infinite medium's all-space share a^k (1 - a)) and single_dominance.csv "
+                    "(where once-scattered light stops carrying more than all higher orders). "
+                    "Writes PNG+PDF figures and validation_table.csv/.h5.")
     p.add_argument("files", nargs="+", metavar="SIM.h5", help="simulation files (point and/or pencil)")
     p.add_argument("--out-dir", required=True, help="directory for figures and tables (created)")
     p.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
@@ -41,8 +46,11 @@ def run(args) -> int:
         plot_pencil_irradiance,
         plot_pencil_order_shares,
         plot_point_group,
+        region_share_rows,
+        single_dominance_rows,
         write_table,
     )
+    from scatterlib.validate import shares
 
     results = []
     for path in args.files:
@@ -63,6 +71,8 @@ def run(args) -> int:
 
     written: list[str] = []
     rows: list[dict] = []
+    share_rows: list[dict] = []
+    dominance_rows: list[dict] = []
     groups = defaultdict(list)
     for path, res in results:
         if res.attrs["scene"] == "point":
@@ -90,6 +100,20 @@ def run(args) -> int:
             written += plot_pencil_fluence_ratio(res, out / f"pencil_fluence_ratio_g{_fmt(g)}_a{_fmt(a)}")
             if "fluence_single" in res.tallies:  # the order tallies (setting orders)
                 written += plot_pencil_order_shares(res, out / f"pencil_order_shares_g{_fmt(g)}_a{_fmt(a)}")
+                share_rows += region_share_rows(res, path)
+                dominance_rows += single_dominance_rows(res, path)
+    if share_rows:
+        for name, columns, table, text in (
+                (shares.SHARE_TABLE, shares.SHARE_COLUMNS, share_rows, shares.SHARE_DESCRIPTION),
+                (shares.DOMINANCE_TABLE, shares.DOMINANCE_COLUMNS, dominance_rows,
+                 shares.DOMINANCE_DESCRIPTION)):
+            shares.write_rows(out / name, columns, table, text)
+            written.append(str(out / name))
+        for r in share_rows:
+            if r["region"] == "near" and r["order"] == 1:
+                _say(args, f"g = {r['g']:g}, albedo = {r['albedo']:g}: once-scattered share of the "
+                           f"fluence within r < {shares.NEAR_RADIUS:g} mfp = {r['share']:.3f} "
+                           f"(+- {r['share_err']:.2g})")
     if rows:
         csv_path, h5_path = out / "validation_table.csv", out / "validation_table.h5"
         write_table(rows, csv_path, h5_path)

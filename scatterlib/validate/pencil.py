@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from scatterlib.plotting import pyplot, save_figure
+from scatterlib.validate.shares import order_shares
 
 from scatterlib.theory import (
     fluence_pencil_diffusion_bins,
@@ -113,35 +114,6 @@ def plot_pencil_fluence_ratio(result, out_base) -> list[str]:
     paths = _save(fig, out_base)
     plt.close(fig)
     return paths
-
-
-def order_shares(result) -> tuple[list[str], np.ndarray]:
-    """(labels, shares[k, rho, z]): each scattering order's share of the fluence (the uncollided
-    beam, once, twice, ..., K or more times scattered with ``fluence_order``; otherwise the
-    uncollided, once and multiply scattered light). The shares sum to 1 in every bin with light.
-
-    Raises:
-        ScatterlibError: the file has no order tallies (``fluence_single``).
-    """
-    from scatterlib.errors import ScatterlibError
-
-    t = result.tallies
-    if "fluence_single" not in t:
-        raise ScatterlibError("the file has no scattering-order tallies (setting orders)")
-    total = np.asarray(t["fluence"].values, float)
-    parts = [np.asarray(t["fluence_uncollided"].values, float)]
-    labels = ["uncollided"]
-    if "fluence_order" in t:
-        fo = np.asarray(t["fluence_order"].values, float)
-        k = fo.shape[0]
-        parts += list(fo)
-        labels += ["once scattered"] + [f"{n} times" for n in range(2, k)] + [f"{k} or more times"]
-    else:
-        parts += [np.asarray(t["fluence_single"].values, float), np.asarray(t["fluence_multiple"].values, float)]
-        labels += ["once scattered", "twice or more"]
-    with np.errstate(divide="ignore", invalid="ignore"):
-        shares = np.where(total > 0, np.stack(parts) / np.where(total > 0, total, 1.0), np.nan)
-    return labels, shares
 
 
 def plot_pencil_order_shares(result, out_base) -> list[str]:
