@@ -294,13 +294,14 @@ def fig_validation(rows, out):
 
 
 def _check_points(rows, what):
-    """Stop when two files hold the same pencil point (each point once per table kind)."""
+    """Stop when a pencil point comes twice (rows: one per point and table)."""
     seen = {}
     for r in rows:
         key = (float(r["g"]), float(r["albedo"]))
-        if seen.setdefault(key, r["file"]) != r["file"]:
+        if key in seen:
             raise ScatterlibError(f"two {what} of g = {key[0]:g}, albedo = {key[1]:g}: "
                                   f"{seen[key]} and {r['file']}")
+        seen[key] = r["file"]
 
 
 def _by_albedo(rows):

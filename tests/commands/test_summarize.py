@@ -53,9 +53,14 @@ def inputs(tmp_path_factory):
               for a in (0.5, 0.9)]
     val = d / "validation"
     assert main(["validate", *points, "--out-dir", str(val), "--quiet"]) == 0
-    empty = d / "pencil_validation"   # a folder without a table (pencil figures only): skipped
+    empty = d / "pencil_validation"   # a folder without a table: skipped
     empty.mkdir()
-    return d, fits, [str(val), str(empty)]
+    pencil_dirs = []  # each pencil point validated on its own, as the workflow does
+    for g, a in PENCIL:
+        pv = d / f"pencil_validation_g{g}_a{a}"
+        assert main(["validate", str(d / f"pen_g{g}_a{a}.h5"), "--out-dir", str(pv), "--quiet"]) == 0
+        pencil_dirs.append(str(pv))
+    return d, fits, [str(val), str(empty), *pencil_dirs]
 
 
 def expected_lobe_rows(path):
@@ -116,7 +121,17 @@ def test_summarize_tables_match_the_inputs(inputs, capsys):
         assert np.isnan(ds["frac_de_better"].sel(light="total", g=PENCIL[1][0], albedo=PENCIL[1][1])).all()
     tables = read_csv(os.path.join(val[0], "validation_table.csv"))
     assert read_csv(out / "validation.csv") == tables
-    for name in ("lobe_model_wins", "lobe_model_chi2", "validation_errors"):
+    # the order-share and single-dominance tables: the pencil validations' rows, gathered in
+    # (g, albedo) order
+    for name in ("order_shares.csv", "single_dominance.csv"):
+        rows = [r for v in val[2:] for r in read_csv(os.path.join(v, name))]
+        rows.sort(key=lambda r: (float(r["g"]), float(r["albedo"])))
+        assert rows and read_csv(out / name) == rows, name
+    shares = read_csv(out / "order_shares.csv")
+    assert {r["region"] for r in shares} == {"near", "axis", "grid"}
+    assert {r["label"] for r in shares} == {"uncollided", "once scattered", "twice or more"}
+    for name in ("lobe_model_wins", "lobe_model_chi2", "validation_errors", "order_shares",
+                 "single_dominance"):
         for ext in ("png", "pdf"):
             assert (out / f"{name}.{ext}").stat().st_size > 5000, name
     assert not [p for p in os.listdir(d) if p.startswith(".summary")]  # no temporary folder
@@ -124,7 +139,7 @@ def test_summarize_tables_match_the_inputs(inputs, capsys):
 
 @pytest.mark.slow
 @pytest.mark.parametrize("case", ["nothing", "missing table", "not a fit file", "missing fit",
-                                  "columns differ", "same light twice"])
+                                  "columns differ", "same light twice", "same point twice"])
 def test_summarize_errors(inputs, capsys, case, tmp_path):
     d, fits, val = inputs
     other = tmp_path / "other.csv"
@@ -136,6 +151,7 @@ def test_summarize_errors(inputs, capsys, case, tmp_path):
         "missing fit": ["--fits", str(tmp_path / "none.h5")],
         "columns differ": ["--validation", val[0], str(other)],
         "same light twice": ["--fits", fits[0], fits[0]],
+        "same point twice": ["--validation", val[2], os.path.join(val[2], "order_shares.csv")],
     }[case]
     out = tmp_path / "summary"
     assert main(["summarize", *argv, "--out-dir", str(out)]) == 2

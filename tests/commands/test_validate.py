@@ -158,3 +158,23 @@ def test_pencil_order_shares(tmp_path):
     assert main(["validate", str(path), "--out-dir", str(out), "--quiet"]) == 0
     for ext in ("png", "pdf"):
         assert (out / f"pencil_order_shares_g0.9_a0.5.{ext}").stat().st_size > 1000
+    # the region tables: the rows of scatterlib.validate.shares, written with %.6g
+    import csv
+
+    from scatterlib.validate import region_share_rows, single_dominance_rows
+
+    for name, expected in (("order_shares.csv", region_share_rows(res, str(path))),
+                           ("single_dominance.csv", single_dominance_rows(res, str(path)))):
+        with open(out / name, newline="") as fh:
+            got = list(csv.DictReader(line for line in fh if not line.startswith("#")))
+        assert len(got) == len(expected) > 0, name
+        for row, exp in zip(got, expected):
+            for key, value in exp.items():
+                if isinstance(value, float):
+                    assert float(row[key]) == pytest.approx(value, rel=5e-6, nan_ok=True), (name, key)
+                else:
+                    assert row[key] == str(value), (name, key)
+    # the shares of each region sum to 1, and the grid's total is the fluence integral
+    rows = region_share_rows(res)
+    for region in ("near", "axis", "grid"):
+        assert sum(r["share"] for r in rows if r["region"] == region) == pytest.approx(1, abs=1e-9)

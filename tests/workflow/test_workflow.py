@@ -169,6 +169,17 @@ def test_simulate_commands_are_quoted(tmp_path):
     assert sorted(int(a[a.index("--photons") + 1]) for a in pencil) == [50, 51]
 
 
+@pytest.mark.parametrize("configs", [[DEFAULT], [DEFAULT, CI]], ids=["default", "ci"])
+def test_sweep_tallies_scattering_orders(configs):
+    """The pencil points carry the order tallies (on by default) and the finer split, so that
+    validate writes their order-share tables and summarize its order-share figures."""
+    config = layout.read_config(*configs)
+    sets = config["pencil"].get("set", {})
+    assert sets.get("orders", True) not in (False, "false")
+    assert int(sets.get("order_split", 0)) >= 2
+    assert config["validate"]["enabled"] and config["summarize"]["enabled"]
+
+
 def test_default_sweep_covers_the_studied_values():
     """The default sweep holds at least the g and albedo values the study is about."""
     config = layout.read_config(DEFAULT)

@@ -94,6 +94,19 @@ def test_expected_files_exist(paths, config):
     summary = Path(paths.result("summary"))
     assert list(summary.glob("*.png"))
     assert list(summary.glob("*.csv"))
+    for name in summary_figures(config):
+        assert (summary / f"{name}.png").is_file() and (summary / f"{name}.csv").is_file(), name
+
+
+def summary_figures(config):
+    """The summary figures (each with its CSV of the same name) every run of `config` makes:
+    the order shares and single-scattering extent wherever pencil points are validated (their
+    order tallies are on by default)."""
+    pencil = config["pencil"]
+    orders = pencil["enabled"] and pencil.get("set", {}).get("orders", True) is not False
+    if config["validate"]["enabled"] and config["summarize"]["enabled"] and orders:
+        return ["order_shares", "single_dominance"]
+    return []
 
 
 def test_merged_files_pass_inspect(paths, config):
@@ -159,6 +172,8 @@ def test_report_embeds_every_figure(outdir, paths, config):
         figures += [(f, "validate_point")
                     for f in Path(paths.result("point_validation", g=g)).glob("*.png")]
     figures += [(f, "summarize") for f in Path(paths.result("summary")).glob("*.png")]
+    for name in summary_figures(config):  # the figures every such report must embed
+        assert (Path(paths.result("summary")) / f"{name}.png") in {f for f, _ in figures}, name
     for study, rule, figure in (("convergence", "convergence_study", "convergence_figure"),
                                 ("lobe_errors", "lobe_error_study", "lobe_error_figure"),
                                 ("extremes", "extremes_study", "extremes_figure")):
