@@ -384,6 +384,9 @@ def fig_single_dominance(rows, out):
                         mfc=c if resolved else "none")
         for status, m in marker.items():
             ax.plot([], [], m, color="grey", label=status.replace("_", " "))
+        for edge in sorted({float(r["last_centre"]) for r in rows if r["direction"] == d}):
+            ax.axhline(edge, color="grey", ls=":", lw=1)  # the grid's end: the bounds sit there
+        ax.plot([], [], ":", color="grey", label="last bin centre (grid's end)")
         ax.set_ylim(bottom=0)
         ax.grid(alpha=0.3)
         ax.set_xlabel("Henyey-Greenstein g")

@@ -1,5 +1,7 @@
-# Sweep-wide summary: where each lobe model wins as a function of g and albedo, and the
-# validation tables of every point gathered into one.
+# Sweep-wide summary: where each lobe model wins as a function of g and albedo, the
+# validation tables of every point gathered into one, and the pencil validations' tables of the
+# fluence by scattering order (order_shares.csv, single_dominance.csv) gathered into figures of
+# each order's share against g and albedo.
 
 
 rule summarize:
