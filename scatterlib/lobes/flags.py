@@ -8,6 +8,7 @@ DEGENERATE = 16  # Jacobian (nearly) rank deficient: some error bars are huge
 MCMC_NOT_CONVERGED = 32  # chain shorter than n_tau autocorrelation times at the step budget
 MCMC_FAILED = 64  # MCMC raised or produced non-finite output
 SEED_PARAMS_UNDEFINED = 128  # DE only: |gamma| tiny, seed (log a, beta) huge / meaningless
+ONE_STEP_WEIGHTS = 256  # model-based re-weighting found no fixed point: one-step weights kept
 
 NAMES = {
     NO_SIGNAL: "no_signal",
@@ -18,6 +19,7 @@ NAMES = {
     MCMC_NOT_CONVERGED: "mcmc_not_converged",
     MCMC_FAILED: "mcmc_failed",
     SEED_PARAMS_UNDEFINED: "seed_params_undefined",
+    ONE_STEP_WEIGHTS: "one_step_weights",
 }
 
 

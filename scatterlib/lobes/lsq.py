@@ -191,23 +191,41 @@ def fit(
     x, nfev, failed = _solve(spec, data, geom, x0, residuals, max_nfev)
     iterations = 0
     if weights == "model" and not data.sigma_known and not failed:
-        settled = False
+        settled, one_step, x_before = False, None, None
         for iterations in range(1, IRLS_MAX_ITER + 1):
+            # re-weight at x; x_new is the optimum under those weights
             wdata = model_weighted(spec, x, data, grid, tp_fixed)
             wlog = None
             if residuals == "log":
                 wlog = F.predict(spec, x[None], geom)[0] / wdata.sigma[wdata.used]
             x_new, n, failed = _solve(spec, wdata, geom, x, residuals, max_nfev, wlog)
             nfev += n
+            if failed:
+                break
+            if one_step is None:
+                one_step = (x_new, wdata)
+            # settled: x is (to IRLS_TOL) the optimum under its own weights, the fixed point
             with np.errstate(over="ignore", under="ignore", invalid="ignore"):
                 _, Jw = chi2_linear(spec, x_new, wdata, geom)
             err = np.sqrt(np.clip(np.diag(covariance_from_jacobian(np.nan_to_num(Jw))[0]), 0, None))
             settled = bool(np.all(np.abs(x_new - x) <= IRLS_TOL * err))
-            x = x_new
-            if settled or failed:
+            # a two-cycle: back (within a tenth of the jump) to where it was two re-weightings ago
+            cycle = x_before is not None and bool(
+                np.linalg.norm(x_new - x_before) < 0.1 * np.linalg.norm(x_new - x))
+            x_before, x = x, x_new
+            if settled or cycle:
                 break
-        failed = failed or not settled
-        data = model_weighted(spec, x, data, grid, tp_fixed)
+        if settled or one_step is None:
+            data = model_weighted(spec, x, data, grid, tp_fixed)
+        else:
+            # No fixed point reached: where no single lobe describes the light (near the beam),
+            # the iteration can jump for ever between two far-apart optima, each optimal under
+            # the other's weights. Keep the one-step estimate instead: the optimum under the
+            # variances of the first fit's model, a proper weighted least squares whose weights
+            # still do not depend on a bin's own fluctuation (MCMC samples the same weights).
+            x, data = one_step
+            failed = False
+            status |= FL.ONE_STEP_WEIGHTS
     if failed:
         status |= FL.LSQ_FAILED
     with np.errstate(over="ignore", under="ignore", invalid="ignore"):

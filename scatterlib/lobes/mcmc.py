@@ -42,7 +42,7 @@ class McmcSettings:
     n_walkers: int = 0  # 0: 2 x n_params + 4, at least 8
     n_tau: float = 50.0
     tau_rtol: float = 0.2
-    chunk: int = 200
+    chunk: int = 100  # steps between two checks of tau (mean overshoot of the 50 tau: half a chunk)
     max_steps: int = 5000
     prior: str = "jeffreys"  # or "flat" (flat in the fitted parameters inside the bounds)
 

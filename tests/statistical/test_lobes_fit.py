@@ -229,3 +229,36 @@ def test_log_residuals_option():
     d_lin = lsq.fit(spec, data, GRID, r_lin.x, theta_p=0.4, weights="data")
     d_log = lsq.fit(spec, data, GRID, r_lin.x, theta_p=0.4, residuals="log", weights="data")
     assert d_log.chi2 >= d_lin.chi2 * 0.999
+
+
+def _optimal_under_own_weights(spec, r, grid):
+    """How far (in LSQ errors) one more solve under the result's own weights moves it."""
+    geom = F.Geometry(grid, r.theta_p if spec.variant == "fixed" else None, mask=r.data.used)
+    x2, _, failed = lsq._solve(spec, r.data, geom, r.x, "linear", 200)
+    assert not failed
+    return float(np.max(np.abs(x2 - r.x) / r.err))
+
+
+def test_model_weights_end_at_an_optimum_of_their_own_weights():
+    """The result's weights are the ones MCMC samples, so the result must be the optimum under
+    them. Two lobes on different axes (sharp at 0.44 rad, broad at 0.82, as the multiply
+    scattered light near a beam behaves) fitted by one free-axis SG: re-weighting jumps between
+    the two lobes for ever (before: every fit ended > 1000 errors from the optimum of its own
+    weights, flagged lsq_failed); the fit keeps the one-step estimate (flag one_step_weights),
+    which is that optimum. A correct single lobe still settles (no flag). Deterministic (fixed
+    seeds); the bound 0.05 errors is the solver's tolerance, not a statistical one."""
+    grid = D.AngularGrid.uniform(36, 36, 2)
+    spec = F.ModelSpec("sg", "free")
+    one = F.ModelSpec("sg", "fixed")
+    for seed in range(3):
+        rng = np.random.default_rng(seed)
+        L = (S.true_radiance(one, [0.0, np.log(300.0)], grid, 0.44)
+             + S.true_radiance(one, [-2.5, np.log(35.0)], grid, 0.82))
+        Ln, err = S.batch_noise(L, grid, rng, peak_counts=1e5)
+        r = lsq.fit(spec, D.prepare(Ln, err, grid), grid, [-1.0, 4.0, 0.6])
+        assert r.status & FL.ONE_STEP_WEIGHTS and not r.status & FL.LSQ_FAILED
+        assert _optimal_under_own_weights(spec, r, grid) < 0.05
+    for seed in range(3):
+        data, r = _fit_synthetic(spec, [np.log(20.0), np.log(60.0), 0.4], None, np.random.default_rng(seed), 1e5)
+        assert not r.status & (FL.ONE_STEP_WEIGHTS | FL.LSQ_FAILED)
+        assert _optimal_under_own_weights(spec, r, GRID) < 0.05
