@@ -23,7 +23,8 @@ from scatterlib.plotting import pyplot, save_figure
 
 from . import forward as F
 from .data import AngularGrid
-from .fitfile import FitFile, fit_key
+from . import flags as FL
+from .fitfile import FitFile, fit_key, fitted_params
 
 BLUE, ORANGE, GREEN = "tab:blue", "tab:orange", "tab:green"
 
@@ -302,6 +303,86 @@ def fig_chi2(ctx, outdir, paths, variant="fixed"):
     _save(fig, outdir, f"chi2_sg_vs_de_{variant}", paths)
 
 
+def mcmc_ran(ff, model, variant) -> np.ndarray:
+    """(rho, z) mask of the bins where emcee ran for one fit (converged or not, not failed)."""
+    if not ff.has(model, variant):
+        return np.zeros((len(ff.rho), len(ff.z)), bool)
+    ok = np.asarray(ff.quantity(model, variant, "mcmc_converged")) >= 0
+    for p in fitted_params(model, variant):
+        ok &= np.isfinite(ff.param(model, variant, p, "mcmc_p16")) & np.isfinite(ff.param(model, variant, p, "mcmc_p84"))
+    return ok
+
+
+def _mcmc_points(ax, ctx, ran, vals, label, cmap, norm, bad):
+    """Squares at the centres of the bins ``ran`` coloured by ``vals``, an x where ``bad``."""
+    import matplotlib.pyplot as plt
+
+    re, ze = ctx.sim.rho_edges, ctx.sim.z_edges
+    ii, jj = np.nonzero(ran)
+    sc = ax.scatter(ctx.sim.rho[ii], ctx.sim.z[jj], c=vals[ii, jj], cmap=cmap, norm=norm, marker="s", s=42,
+                    edgecolors="0.3", linewidths=0.4)
+    bi, bj = np.nonzero(ran & bad)
+    if bi.size:
+        ax.scatter(ctx.sim.rho[bi], ctx.sim.z[bj], marker="x", s=42, c="k", linewidths=1.2,
+                   label="not converged")
+    plt.colorbar(sc, ax=ax, label=label, shrink=0.85)
+    ax.set_xlim(re[0], re[-1])
+    ax.set_ylim(ze[0], ze[-1])
+    ax.set_facecolor("0.93")
+    ax.set_xlabel(r"$\rho$ (mfp)")
+    ax.set_ylabel("z (mfp)")
+    ax.set_aspect("equal")
+
+
+def fig_mcmc(ctx, outdir, paths, variant="fixed"):
+    """MCMC uncertainties over (rho, z): per model and fitted parameter, the posterior
+    half-width (p84 - p16) / 2 at the bins where emcee ran, and its ratio to the least-squares
+    (Jacobian) 1-sigma error; chains that did not converge are marked with an x.
+
+    Written as ``mcmc_<variant>`` only when the fit file holds MCMC results for ``variant``.
+    """
+    import matplotlib.pyplot as plt
+    from matplotlib.colors import LogNorm, TwoSlopeNorm
+
+    ff = ctx.fits
+    models = [(m, mcmc_ran(ff, m, variant)) for m in LABEL]
+    models = [(m, ran) for m, ran in models if ran.any()]
+    if not models:
+        return
+    ncol = max(len(fitted_params(m, variant)) for m, _ in models)
+    fig, axes = plt.subplots(2 * len(models), ncol, figsize=(3.4 * ncol, 4.2 * 2 * len(models)), squeeze=False)
+    for r, (model, ran) in enumerate(models):
+        conv = np.asarray(ff.quantity(model, variant, "mcmc_converged"))
+        status = np.nan_to_num(ff.quantity(model, variant, "status")).astype(np.int64)
+        bad = (conv == 0) | ((status & FL.MCMC_NOT_CONVERGED) != 0)
+        names = fitted_params(model, variant)
+        for c in range(len(names), ncol):
+            axes[2 * r, c].set_axis_off()
+            axes[2 * r + 1, c].set_axis_off()
+        for c, name in enumerate(names):
+            with np.errstate(invalid="ignore", divide="ignore"):
+                half = 0.5 * (ff.param(model, variant, name, "mcmc_p84") - ff.param(model, variant, name, "mcmc_p16"))
+                ratio = half / ff.param(model, variant, name, "err")
+            h = half[ran]
+            pos = h[np.isfinite(h) & (h > 0)]
+            hn = LogNorm(pos.min(), max(pos.max(), pos.min() * 1.0001)) if pos.size else None
+            _mcmc_points(axes[2 * r, c], ctx, ran, half, "MCMC half-width", "magma", hn, bad)
+            axes[2 * r, c].set_title(f"{model.upper()} {name}: (p84 - p16)/2", fontsize=9)
+            q = ratio[ran]
+            q = q[np.isfinite(q) & (q > 0)]
+            lim = max(1.5, float(np.max(np.maximum(q, 1 / q)))) if q.size else 1.5
+            _mcmc_points(axes[2 * r + 1, c], ctx, ran, ratio, "MCMC / LSQ", "RdBu_r",
+                         TwoSlopeNorm(1.0, 1.0 / lim, lim), bad)
+            axes[2 * r + 1, c].set_title(f"{model.upper()} {name}: MCMC half-width / LSQ error", fontsize=9)
+        nb, nbad = int(ran.sum()), int((ran & bad).sum())
+        axes[2 * r, 0].text(0.02, 0.98, f"{nb} bins, {nbad} not converged (x)", transform=axes[2 * r, 0].transAxes,
+                            va="top", fontsize=8)
+    fig.suptitle(f"MCMC uncertainties ({variant} axis) at the bins where emcee ran (others blank); "
+                 "ratio colour scale centred on 1", fontsize=10)
+    fig.tight_layout()
+    _save(fig, outdir, f"mcmc_{variant}", paths)
+
+
 def _sample_grid(ctx, arr, omega):
     """Value of the (theta, phi) bin containing each direction omega[..., 3] (nearest-bin lookup)."""
     g = ctx.grid
@@ -433,6 +514,7 @@ def make_figures(sim_path, fit_path, outdir):
             fig_lobes(ctx, fb.lobes, outdir, paths, variant)
             fig_params(ctx, outdir, paths, variant)
             fig_chi2(ctx, outdir, paths, variant)
+            fig_mcmc(ctx, outdir, paths, variant)
     fig_profiles(ctx, fb.profiles, outdir, paths)
     fig_flatten(ctx, fb.flatten, outdir, paths)
     fig_corner(ctx, fb.corner, outdir, paths)

@@ -307,8 +307,33 @@ def test_figures(fake, fitted, tmp_path):
     paths = make_figures(path, out, str(tmp_path / "fig"))
     names = {os.path.basename(p) for p in paths}
     for stem in ("lobes_fixed", "lobes_free", "profiles", "params_sg_fixed", "params_de_free",
-                 "chi2_sg_vs_de_fixed", "flattening", "corner_de_fixed"):
+                 "chi2_sg_vs_de_fixed", "flattening", "corner_de_fixed", "mcmc_fixed", "mcmc_free"):
         assert f"{stem}.png" in names and f"{stem}.pdf" in names, stem
+    assert all(os.path.getsize(p) > 1000 for p in paths)
+
+@pytest.mark.parametrize("mcmc_args, expected", [
+    (["--mcmc", "none"], set()),
+    (["--mcmc", "list", "--mcmc-bin", "1,2", "--mcmc-bin", "2,3", "--mcmc-variants", "fixed"], {"mcmc_fixed"}),
+])
+def test_mcmc_figure_only_where_mcmc_ran(fake, tmp_path, mcmc_args, expected):
+    """mcmc_<variant> is drawn from the MCMC bins of that variant and nowhere else."""
+    from scatterlib.lobes import figures as FG
+
+    _, path, _ = fake
+    out = str(tmp_path / "f.h5")
+    assert main(["fit", path, "-o", out, "--models", "sg", "--variants", "fixed,free", "--jobs", "1", "-q",
+                 *mcmc_args]) == 0
+    ff = FF.FitFile.open(out)
+    for variant in FF.VARIANTS:
+        ran = FG.mcmc_ran(ff, "sg", variant)
+        want = ff.bin("mcmc_selected") > 0 if f"mcmc_{variant}" in expected else np.zeros_like(ran)
+        assert np.array_equal(ran, want), variant
+    FG.pyplot()  # headless backend, as make_figures sets it
+    os.makedirs(tmp_path / "fig")
+    ctx, paths = FG._Ctx(path, out), []
+    for variant in FF.VARIANTS:
+        FG.fig_mcmc(ctx, str(tmp_path / "fig"), paths, variant)
+    assert {os.path.splitext(os.path.basename(p))[0] for p in paths} == expected
     assert all(os.path.getsize(p) > 1000 for p in paths)
 
 @pytest.mark.slow

@@ -98,6 +98,22 @@ def test_expected_files_exist(paths, config):
         assert (summary / f"{name}.png").is_file() and (summary / f"{name}.csv").is_file(), name
 
 
+def test_mcmc_figures_where_mcmc_ran(paths, config):
+    """A fit folder holds mcmc_<variant> exactly for the variants its fit file has MCMC results of
+    (the points fitted with `fit.mcmc_args`)."""
+    from scatterlib.lobes.figures import mcmc_ran
+    from scatterlib.lobes.fitfile import MODELS, VARIANTS, FitFile
+
+    if not (config["pencil"]["enabled"] and config["fit"]["enabled"]):
+        pytest.skip("no pencil fits in this run")
+    for g, a in points(config, "pencil"):
+        ff = FitFile.open(paths.result("fits", g=g, albedo=a))
+        d = Path(paths.result("fit_figures", g=g, albedo=a))
+        for variant in VARIANTS:
+            ran = any(mcmc_ran(ff, m, variant).any() for m in MODELS)
+            assert (d / f"mcmc_{variant}.png").is_file() == ran, (g, a, variant)
+
+
 def summary_figures(config):
     """The summary figures (each with its CSV of the same name) every run of `config` makes:
     the order shares and single-scattering extent wherever pencil points are validated (their
