@@ -309,13 +309,15 @@ def mcmc_ran(ff, model, variant) -> np.ndarray:
         return np.zeros((len(ff.rho), len(ff.z)), bool)
     ok = np.asarray(ff.quantity(model, variant, "mcmc_converged")) >= 0
     for p in fitted_params(model, variant):
-        ok &= np.isfinite(ff.param(model, variant, p, "mcmc_p16")) & np.isfinite(ff.param(model, variant, p, "mcmc_p84"))
+        for stat in ("mcmc_p16", "mcmc_p84"):
+            ok &= np.isfinite(ff.param(model, variant, p, stat))
     return ok
 
 
 def _mcmc_points(ax, ctx, ran, vals, label, cmap, norm, bad):
     """Squares at the centres of the bins ``ran`` coloured by ``vals``, an x where ``bad``."""
     import matplotlib.pyplot as plt
+    from matplotlib.colors import LogNorm
 
     re, ze = ctx.sim.rho_edges, ctx.sim.z_edges
     ii, jj = np.nonzero(ran)
@@ -325,7 +327,16 @@ def _mcmc_points(ax, ctx, ran, vals, label, cmap, norm, bad):
     if bi.size:
         ax.scatter(ctx.sim.rho[bi], ctx.sim.z[bj], marker="x", s=42, c="k", linewidths=1.2,
                    label="not converged")
-    plt.colorbar(sc, ax=ax, label=label, shrink=0.85)
+    cb = plt.colorbar(sc, ax=ax, label=label, shrink=0.85)
+    if norm is not None:  # five ticks spread evenly over the range, as plain numbers told apart
+        ticks = (np.geomspace if isinstance(norm, LogNorm) else np.linspace)(norm.vmin, norm.vmax, 5)
+        for digits in range(2, 6):
+            labels = [f"{t:.{digits}g}" for t in ticks]
+            if len(set(labels)) == len(labels):
+                break
+        cb.set_ticks(ticks)
+        cb.set_ticklabels(labels)
+        cb.ax.minorticks_off()
     ax.set_xlim(re[0], re[-1])
     ax.set_ylim(ze[0], ze[-1])
     ax.set_facecolor("0.93")
@@ -342,7 +353,7 @@ def fig_mcmc(ctx, outdir, paths, variant="fixed"):
     Written as ``mcmc_<variant>`` only when the fit file holds MCMC results for ``variant``.
     """
     import matplotlib.pyplot as plt
-    from matplotlib.colors import LogNorm, TwoSlopeNorm
+    from matplotlib.colors import LogNorm
 
     ff = ctx.fits
     models = [(m, mcmc_ran(ff, m, variant)) for m in LABEL]
@@ -365,21 +376,25 @@ def fig_mcmc(ctx, outdir, paths, variant="fixed"):
                 ratio = half / ff.param(model, variant, name, "err")
             h = half[ran]
             pos = h[np.isfinite(h) & (h > 0)]
-            hn = LogNorm(pos.min(), max(pos.max(), pos.min() * 1.0001)) if pos.size else None
+            hn = None
+            if pos.size:  # log scale over a wide range, linear over a narrow one
+                lo, hi = pos.min(), max(pos.max(), pos.min() * 1.0001)
+                hn = LogNorm(lo, hi) if hi > 3 * lo else plt.Normalize(lo, hi)
             _mcmc_points(axes[2 * r, c], ctx, ran, half, "MCMC half-width", "magma", hn, bad)
             axes[2 * r, c].set_title(f"{model.upper()} {name}: (p84 - p16)/2", fontsize=9)
             q = ratio[ran]
             q = q[np.isfinite(q) & (q > 0)]
             lim = max(1.5, float(np.max(np.maximum(q, 1 / q)))) if q.size else 1.5
-            _mcmc_points(axes[2 * r + 1, c], ctx, ran, ratio, "MCMC / LSQ", "RdBu_r",
-                         TwoSlopeNorm(1.0, 1.0 / lim, lim), bad)
+            # log scale from 1/lim to lim: 1 in the middle, a factor k above and below alike
+            _mcmc_points(axes[2 * r + 1, c], ctx, ran, ratio, "MCMC / LSQ (log scale)", "RdBu_r",
+                         LogNorm(1.0 / lim, lim), bad)
             axes[2 * r + 1, c].set_title(f"{model.upper()} {name}: MCMC half-width / LSQ error", fontsize=9)
         nb, nbad = int(ran.sum()), int((ran & bad).sum())
         axes[2 * r, 0].text(0.02, 0.98, f"{nb} bins, {nbad} not converged (x)", transform=axes[2 * r, 0].transAxes,
                             va="top", fontsize=8)
     fig.suptitle(f"MCMC uncertainties ({variant} axis) at the bins where emcee ran (others blank); "
                  "ratio colour scale centred on 1", fontsize=10)
-    fig.tight_layout()
+    fig.tight_layout(rect=(0, 0, 1, 0.985))
     _save(fig, outdir, f"mcmc_{variant}", paths)
 
 
