@@ -273,6 +273,11 @@ def fit_args(wildcards):
     return shlex.join(FIT.get("args", []))
 
 
+def fit_total_args(wildcards):
+    """`fit_args` without emcee: the fit of all scattered light feeds the summary's chi^2 maps only."""
+    return fit_args(wildcards) + " --mcmc none"
+
+
 def fits_enabled():
     return "pencil" in SCENES and FIT["enabled"]
 

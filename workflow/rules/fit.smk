@@ -45,7 +45,7 @@ rule fit_total:
     benchmark:
         PATHS.benchmark("fit_total")
     params:
-        args=fit_args,
+        args=fit_total_args,
     threads: res("fit", "threads")
     resources:
         mem_mb=res("fit", "mem_mb"),
