@@ -71,10 +71,13 @@ NUMBA_ONLY: dict[str, str] = {
 
 OPENCL_ONLY: dict[str, str] = {
     "load_params": "copy par/ipar into a private struct once per work-item",
-    "fixed_point_add": "int64 fixed-point tally add with atom_add (numba: +=)",
+    "fixed_point_add": "int64 fixed-point tally add, atom_add or into the work-item's own copy (numba: +=)",
+    "total_add": "add to a total's bin only light that is in no order row (the fold adds the order rows)",
     "transport": "kernel: each work-item traces photons i, i + G, ...",
     "score_flights": "kernel (tests): the track-length estimator of given flights",
+    "sum_copies": "kernel (private tallies): add the work-items' copies of the tally into the first",
     "fold": "kernel: add a launch's fixed-point sums to the batch's float64 sums",
+    "fold_orders": "kernel: fold a total's bins with their order bins, the total their integer sum",
     "reduce_photons": "kernel: per-photon records to scalar sums in photon order; overflow flag",
 }
 

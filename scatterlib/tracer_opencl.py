@@ -30,8 +30,8 @@ import numpy as np
 
 from scatterlib.errors import ScatterlibError
 from scatterlib.kernel_params import (
-    NSC, NTAL, PATH_LEN, n_radiance, n_radiance_blocks, n_space, n_spatial_rows,
-    opencl_defines,
+    I_ORDERS, NSC, NTAL, PATH_LEN, R_MULTIPLE, R_SINGLE, T_FLUENCE, T_IRR2, T_MULTIPLE,
+    T_SINGLE, n_radiance, n_radiance_blocks, n_space, n_spatial_rows, opencl_defines,
 )
 
 KERNEL_PATH = Path(__file__).with_name("kernels") / "transport.cl"
@@ -42,6 +42,10 @@ BOUND_LIMIT = 2.0 ** 62 / FIXED_SCALE
 PH_BOUND, PH_EVENTS = NSC, NSC + 1
 PH_LEN = NSC + 2
 LAUNCH_PHOTONS = 1 << 18
+# private tallies (one copy per work-item, plain adds) when all copies together fit in this
+# many bytes on a CPU device; else one tally shared by all, atomic adds (docs/opencl.md,
+# "Private tallies")
+PRIVATE_TALLY_BYTES = 1 << 20
 INSTALL_HINT = 'install PoCL, the CPU OpenCL driver: pip install "pyopencl[pocl]"'
 
 _PROGRAMS: dict = {}             # (device, record_path) -> (context, queue, program)
@@ -90,6 +94,41 @@ def pocl_cpu(device) -> bool:
     cl = _import_cl()
     return "Portable Computing Language" in device.platform.name and \
         bool(device.type & cl.device_type.CPU)
+
+
+def fold_ranges(ipar: np.ndarray) -> tuple[list[tuple[int, int]],
+                                           list[tuple[int, int, int, int]]]:
+    """How the kernels fold a launch's tally (spatial rows, then radiance blocks).
+
+    Returns:
+        (alone, totals): ``alone``, the (start, stop) ranges of flat bins that fold by
+        themselves (kernel ``fold``); ``totals``, with the order tallies on, the (start, stop,
+        o1, o2) ranges of the totals' bins (rows T_FLUENCE .. T_IRR2, radiance block 0) that
+        kernel ``fold_orders`` folds together with their once and multiply scattered bins o1
+        and o2 further, the total being the sum of the three (the kernel's total_add). Every
+        bin is folded exactly once.
+    """
+    ns = n_space(ipar)
+    n_spatial = n_spatial_rows(ipar) * ns
+    nr = n_radiance(ipar)
+    n_tally = n_spatial + n_radiance_blocks(ipar) * nr
+    if ipar[I_ORDERS] == 0:
+        return [(0, n_tally)], []
+    # the totals' rows are T_FLUENCE .. T_IRR2, their orders' rows T_SINGLE + the same and
+    # T_MULTIPLE + the same; rows between and after fold alone
+    n_q = T_IRR2 + 1 - T_FLUENCE
+    totals = [(T_FLUENCE * ns, (T_IRR2 + 1) * ns, (T_SINGLE - T_FLUENCE) * ns,
+               (T_MULTIPLE - T_FLUENCE) * ns)]
+    if nr:
+        totals.append((n_spatial, n_spatial + nr, R_SINGLE * nr, R_MULTIPLE * nr))
+    taken = sorted([(T_FLUENCE, T_IRR2 + 1), (T_SINGLE, T_SINGLE + n_q),
+                    (T_MULTIPLE, T_MULTIPLE + n_q)])
+    alone, row = [], 0
+    for lo, hi in taken + [(n_spatial_rows(ipar), None)]:
+        if lo > row:
+            alone.append((row * ns, lo * ns))
+        row = hi
+    return alone, totals
 
 
 def kernel_source(record_path: int = 0, libm_log: bool = False) -> str:
@@ -156,7 +195,7 @@ def _smoke_test(ctx, queue, prg) -> None:
     pbuf = cl.Buffer(ctx, mf.READ_WRITE, phot.nbytes)
     scratch = cl.Buffer(ctx, mf.READ_WRITE, 64)
     prg.transport(queue, (1,), (1,), np.uint64(12345), np.int64(0), np.int64(1), *bufs, tally,
-                  pbuf, scratch)  # (paths: unused)
+                  pbuf, scratch, np.int64(0))  # (paths: unused; the shared tally)
     cl.enqueue_copy(queue, phot, pbuf)
     queue.finish()
     if not (phot[SC_ABS] == 1.0 and phot[PH_EVENTS] == 1 and 0 < phot[SC_R2] < 1e3):
@@ -166,20 +205,25 @@ def _smoke_test(ctx, queue, prg) -> None:
 class OpenCLBackend:
     """Runs each batch as one or more kernel launches on one OpenCL device.
 
-    ``local_size`` (work-group size) and ``global_size`` (work-items of a launch; each loops
-    over photons) change the speed, never the result.
+    ``local_size`` (work-group size), ``global_size`` (work-items of a launch; each loops
+    over photons) and ``private_tally`` (True: each work-item adds into its own copy of the
+    tally, False: all into one with atomics; None: private on a CPU device when the copies
+    fit in ``PRIVATE_TALLY_BYTES``) change the speed, never the result.
     """
 
     name = "opencl"
 
     def __init__(self, par: np.ndarray, ipar: np.ndarray, local_size: int | None = None,
                  global_size: int | None = None, launch_photons: int = LAUNCH_PHOTONS,
-                 record_path: int = 0):
+                 record_path: int = 0, private_tally: bool | None = None):
         cl = self.cl = _import_cl()
         self.device = select_device()
         self.ctx, self.queue, prg = _program(self.device, record_path)
         self.kernel = cl.Kernel(prg, "transport")
         self.fold = cl.Kernel(prg, "fold")
+        self.fold_orders = cl.Kernel(prg, "fold_orders")
+        self.sum_copies = cl.Kernel(prg, "sum_copies")
+        self.fold_alone, self.fold_totals = fold_ranges(ipar)
         cpu = bool(self.device.type & cl.device_type.CPU)
         cu = self.device.max_compute_units
         self.local_size = int(local_size or (1 if cpu else 64))
@@ -190,13 +234,22 @@ class OpenCLBackend:
         self.n_rows = n_spatial_rows(ipar)
         self.n_rad = n_radiance_blocks(ipar) * n_radiance(ipar)
         self.n_tally = self.n_rows * self.n_space + self.n_rad  # spatial rows, then radiance
+        # private tallies: one per work-item of a full launch, 64-byte aligned (no false
+        # sharing between neighbours); shared: one copy (stride 0 tells the kernel)
+        work_items = self._global(self.global_size)
+        stride = -(-self.n_tally // 8) * 8
+        if private_tally is None:
+            private_tally = cpu and work_items * stride * 8 <= PRIVATE_TALLY_BYTES
+        self.n_copies = work_items if private_tally else 1
+        self.copy_stride = stride if private_tally else 0
         mf = cl.mem_flags
         self.par_buf = cl.Buffer(self.ctx, mf.READ_ONLY | mf.COPY_HOST_PTR,
                                  hostbuf=np.ascontiguousarray(par, dtype=np.float64))
         self.ipar_buf = cl.Buffer(self.ctx, mf.READ_ONLY | mf.COPY_HOST_PTR,
                                   hostbuf=np.ascontiguousarray(ipar, dtype=np.int64))
-        # the launch's int64 fixed-point tally (spatial rows, then radiance)
-        self.fixed_tally_buf = cl.Buffer(self.ctx, mf.READ_WRITE, 8 * self.n_tally)
+        # the launch's int64 fixed-point tally (spatial rows, then radiance), or its copies
+        self.fixed_bytes = 8 * (self.n_copies * stride if private_tally else self.n_tally)
+        self.fixed_tally_buf = cl.Buffer(self.ctx, mf.READ_WRITE, self.fixed_bytes)
         self._clear()
         # two slots, so that batch b + 1 runs on the device while the caller takes batch b:
         # float64 batch tally, batch scalars (NSC sums, NSC squares, collisions), overflow flag
@@ -222,19 +275,29 @@ class OpenCLBackend:
 
     def _clear(self) -> None:
         self.cl.enqueue_fill_buffer(self.queue, self.fixed_tally_buf, np.int64(0), 0,
-                                    8 * self.n_tally)
+                                    self.fixed_bytes)
 
     def _transport(self, key, first: int, n: int, paths_buf=None) -> None:
         """Enqueue the tracing of photons first .. first+n-1 into the fixed-point buffer."""
         self.kernel.set_args(np.uint64(key), np.int64(first), np.int64(n), self.par_buf,
                              self.ipar_buf, self.fixed_tally_buf, self.photon_records_buf,
-                             paths_buf or self.no_paths_buf)
+                             paths_buf or self.no_paths_buf, np.int64(self.copy_stride))
         self.cl.enqueue_nd_range_kernel(self.queue, self.kernel, (self._global(n),),
                                         (self.local_size,))
 
     def _fold(self, tally_buf, first_launch: bool) -> None:
-        self.fold(self.queue, (self.n_tally,), None, self.fixed_tally_buf, tally_buf,
-                  np.int32(first_launch))
+        """Enqueue the fold of the launch's tally (private: of the sum of its copies) into
+        ``tally_buf``, clearing it."""
+        q, fixed, first = self.queue, self.fixed_tally_buf, np.int32(first_launch)
+        if self.n_copies > 1:
+            self.sum_copies(q, (self.n_tally,), None, fixed, np.int64(self.n_copies),
+                            np.int64(self.copy_stride))
+        for start, stop in self.fold_alone:
+            self.fold(q, (stop - start,), None, fixed, tally_buf, first,
+                      global_offset=(start,))
+        for start, stop, o1, o2 in self.fold_totals:
+            self.fold_orders(q, (stop - start,), None, fixed, tally_buf, first, np.int64(o1),
+                             np.int64(o2), global_offset=(start,))
 
     def _submit(self, key, first: int, count: int, slot) -> object:
         """Enqueue a whole batch (launches, reductions, folds, copies); returns the last event."""

@@ -84,6 +84,7 @@
 typedef struct {
     double g, alb, cut2, rthr, rsurv, max1, zmin, d1, d2, dth, dph, phi0;
     int scene, n1, n2, nth, nph, analog, track, unc, orders, split;
+    int own_tally; /* the work-item owns its copy of the tally: plain adds, no atomics */
     long n_space; /* rows of the spatial tally are n_space apart (numba: a 2-d array) */
     long n_rad;   /* blocks of the radiance tally are n_rad apart */
 } Params;
@@ -121,23 +122,44 @@ INLINE Params load_params(__global const double *par, __global const long *ipar)
     P.unc = ipar[I_UNC] != 0;
     P.orders = ipar[I_ORDERS] != 0;
     P.split = (int)ipar[I_SPLIT];
+    P.own_tally = 0; /* set by the kernel transport */
     P.n_space = (long)P.n1 * P.n2;
     P.n_rad = P.n_space * (P.nth * P.nph);
     return P;
 }
 
 /* Fixed-point tallies: where numba writes `tally[row, i] += v`, the twin calls
- * fixed_point_add(tally + row * n_space + i, v), which adds round(v * FIXED_SCALE) to an
- * int64 bin (round to nearest; zeros cost nothing). Overflow bound: every value added to any
- * bin of any row (totals, uncollided, once and multiply scattered, fluence by order, each
- * radiance block) is one of a photon's contributions w (collision; |w u.e| <= w for the
- * irradiance rows) or w x length (track), and a bin gets each contribution at most once, so
- * the photon's sum of them (PH_BOUND, reduce_photons) bounds every bin of every row. */
-inline void fixed_point_add(__global long *bin, double value)
+ * fixed_point_add(tally + row * n_space + i, v, P), which adds round(v * FIXED_SCALE) to an
+ * int64 bin (round to nearest; zeros cost nothing): with atom_add into the launch's one
+ * shared tally, or with a plain add when the work-item owns its copy (P->own_tally; the
+ * host's choice, "Private tallies" in docs/opencl.md; fold sums the copies). Overflow
+ * bound: every value added to any bin of any row (totals, uncollided, once and multiply
+ * scattered, fluence by order, each radiance block) is one of a photon's contributions w
+ * (collision; |w u.e| <= w for the irradiance rows) or w x length (track), and a bin gets
+ * each contribution at most once, so the photon's sum of them (PH_BOUND, reduce_photons)
+ * bounds every bin of every row, a copy's or the sum of the copies, and a total formed by
+ * the fold (total_add) as well. */
+inline void fixed_point_add(__global long *bin, double value, const Params *P)
 {
     long q = (long)RINT(value * FIXED_SCALE);
-    if (q != 0)
-        atom_add((volatile __global long *)bin, q);
+    if (q != 0) {
+        if (P->own_tally)
+            *bin += q;
+        else
+            atom_add((volatile __global long *)bin, q);
+    }
+}
+
+/* The add into a bin of the totals (rows T_FLUENCE, T_IRR1, T_IRR2 and radiance block 0).
+ * With the order tallies on, scattered light (order_row >= 0) goes to its order's row only,
+ * and the fold forms each total as its own row (the light that has not scattered) + single +
+ * multiple (kernel fold_orders): the same integer sum of the same rounded contributions as
+ * adding each one to the total as well (integer addition is exact and associative), one
+ * atomic add fewer per scored value. */
+inline void total_add(__global long *bin, double value, int order_row, const Params *P)
+{
+    if (order_row < 0)
+        fixed_point_add(bin, value, P);
 }
 /* ============================ <<< OPENCL ONLY ============================ */
 
@@ -323,40 +345,43 @@ inline void score_collision(double x, double y, double z, double ux, double uy, 
     int order_row, split_row;
     order_rows(scatterings, P, &order_row, &split_row);
     if (P->track == 0) {
-        fixed_point_add(spatial_tally + T_FLUENCE * ns + space_index, weight);
+        total_add(spatial_tally + T_FLUENCE * ns + space_index, weight, order_row, P);
         if (scatterings == 0)
-            fixed_point_add(spatial_tally + T_UNCOLLIDED * ns + space_index, weight);
+            fixed_point_add(spatial_tally + T_UNCOLLIDED * ns + space_index, weight, P);
         if (order_row >= 0)
-            fixed_point_add(spatial_tally + (order_row + T_FLUENCE) * ns + space_index, weight);
+            fixed_point_add(spatial_tally + (order_row + T_FLUENCE) * ns + space_index, weight,
+                            P);
         if (split_row >= 0)
-            fixed_point_add(spatial_tally + split_row * ns + space_index, weight);
+            fixed_point_add(spatial_tally + split_row * ns + space_index, weight, P);
     }
     if (pencil) {
         if (rho > 0.0) {
             double e_rho = weight * (ux * x + uy * y) / rho;
-            fixed_point_add(spatial_tally + T_IRR1 * ns + space_index, e_rho);
+            total_add(spatial_tally + T_IRR1 * ns + space_index, e_rho, order_row, P);
             if (order_row >= 0)
-                fixed_point_add(spatial_tally + (order_row + T_IRR1) * ns + space_index, e_rho);
+                fixed_point_add(spatial_tally + (order_row + T_IRR1) * ns + space_index, e_rho,
+                                P);
         }
-        fixed_point_add(spatial_tally + T_IRR2 * ns + space_index, weight * uz);
+        total_add(spatial_tally + T_IRR2 * ns + space_index, weight * uz, order_row, P);
         if (order_row >= 0)
             fixed_point_add(spatial_tally + (order_row + T_IRR2) * ns + space_index,
-                            weight * uz);
+                            weight * uz, P);
         if (scatterings > 0 || P->unc != 0) {
             int direction_index = direction_bin(x, y, rho, ux, uy, uz, P);
             long bin_index = (long)space_index * (P->nth * P->nph) + direction_index;
-            fixed_point_add(radiance_tally + bin_index, weight);
+            total_add(radiance_tally + bin_index, weight, order_row, P);
             if (order_row >= 0) {
                 long block = scatterings == 1 ? R_SINGLE : R_MULTIPLE;
                 long n_rad = P->n_rad;
-                fixed_point_add(radiance_tally + block * n_rad + bin_index, weight);
+                fixed_point_add(radiance_tally + block * n_rad + bin_index, weight, P);
             }
         }
     } else {
         double e_r = weight * (ux * x + uy * y + uz * z) / rho;
-        fixed_point_add(spatial_tally + T_IRR1 * ns + space_index, e_r);
+        total_add(spatial_tally + T_IRR1 * ns + space_index, e_r, order_row, P);
         if (order_row >= 0)
-            fixed_point_add(spatial_tally + (order_row + T_IRR1) * ns + space_index, e_r);
+            fixed_point_add(spatial_tally + (order_row + T_IRR1) * ns + space_index, e_r,
+                            P);
     }
 }
 
@@ -388,14 +413,15 @@ INLINE void score_segment(int space_index, double length, double weight, long sc
                           __global long *spatial_tally)
 {
     const long ns = P->n_space;
-    fixed_point_add(spatial_tally + T_FLUENCE * ns + space_index, weight * length);
+    total_add(spatial_tally + T_FLUENCE * ns + space_index, weight * length, order_row, P);
     if (scatterings == 0)
-        fixed_point_add(spatial_tally + T_UNCOLLIDED * ns + space_index, weight * length);
+        fixed_point_add(spatial_tally + T_UNCOLLIDED * ns + space_index, weight * length,
+                        P);
     if (order_row >= 0)
         fixed_point_add(spatial_tally + (order_row + T_FLUENCE) * ns + space_index,
-                        weight * length);
+                        weight * length, P);
     if (split_row >= 0)
-        fixed_point_add(spatial_tally + split_row * ns + space_index, weight * length);
+        fixed_point_add(spatial_tally + split_row * ns + space_index, weight * length, P);
 }
 
 /* Track-length estimator of the piece [t0, t1] of a flight that stays in z slab iz (the
@@ -706,17 +732,19 @@ INLINE long trace_photon(ulong key, ulong photon, const Params *P,
 /* Trace photons first_photon .. first_photon + n_photons - 1 (numba: trace_batches). Photon
  * i of the launch writes its scalars, overflow bound and collisions to photon_records[i]
  * (PH_LEN doubles) and, when RECORD_PATH > 0, its first collisions to paths[i]
- * (RECORD_PATH x PATH_LEN doubles). fixed_tally holds the NTAL + order_split spatial rows,
- * then the radiance blocks (all scattered light; with orders on, once and multiply
- * scattered). */
+ * (RECORD_PATH x PATH_LEN doubles). A tally holds the NTAL + order_split spatial rows, then
+ * the radiance blocks (all scattered light; with orders on, once and multiply scattered).
+ * copy_stride 0: fixed_tally is the one tally of all work-items (atomic adds); > 0: work-item
+ * k owns the tally at fixed_tally + k * copy_stride (plain adds; global size copies). */
 __kernel void transport(ulong key, long first_photon, long n_photons,
                         __global const double *par, __global const long *ipar,
                         __global long *fixed_tally, __global double *photon_records,
-                        __global double *paths)
+                        __global double *paths, long copy_stride)
 {
-    const Params P = load_params(par, ipar);
-    __global long *spatial_tally = fixed_tally;
-    __global long *radiance_tally = fixed_tally + (NTAL + P.split) * P.n_space;
+    Params P = load_params(par, ipar);
+    P.own_tally = copy_stride > 0;
+    __global long *spatial_tally = fixed_tally + get_global_id(0) * copy_stride;
+    __global long *radiance_tally = spatial_tally + (NTAL + P.split) * P.n_space;
     for (long i = get_global_id(0); i < n_photons; i += get_global_size(0)) {
         __global double *photon_scalars = photon_records + i * PH_LEN;
         long events = trace_photon(key, (ulong)(first_photon + i), &P, spatial_tally,
@@ -744,14 +772,50 @@ __kernel void score_flights(__global const double *par, __global const long *ipa
     }
 }
 
-/* After each launch: add the launch's fixed-point sums to the batch's float64 sums (first
- * launch of a batch: set them) and clear the fixed-point buffer for the next launch. */
+/* Private tallies, after each launch: work-item j adds bin j of copies 1 .. n_copies - 1
+ * (copy_stride apart) to copy 0 and clears them, before fold and fold_orders. */
+__kernel void sum_copies(__global long *fixed_tally, long n_copies, long copy_stride)
+{
+    long j = get_global_id(0);
+    long sum = fixed_tally[j];
+    for (long c = 1; c < n_copies; c++) {
+        sum += fixed_tally[c * copy_stride + j];
+        fixed_tally[c * copy_stride + j] = 0;
+    }
+    fixed_tally[j] = sum;
+}
+
+/* After each launch, work-item j for bin j (the host launches it over the bins that fold
+ * alone: all of them with the order tallies off): add the launch's fixed-point sum of the
+ * bin to the batch's float64 sum (first launch of a batch: set it) and clear it for the
+ * next launch. */
 __kernel void fold(__global long *fixed_tally, __global double *batch_tally, int first_launch)
 {
     size_t j = get_global_id(0);
     double v = (double)fixed_tally[j] * (1.0 / FIXED_SCALE);
     batch_tally[j] = first_launch ? v : batch_tally[j] + v;
     fixed_tally[j] = 0;
+}
+
+/* fold of a total's bin j with the order tallies on (total_add) and of its once and
+ * multiply scattered bins, o1 and o2 further: each of the three to its batch sum, the
+ * total's getting the integer sum of all three. */
+__kernel void fold_orders(__global long *fixed_tally, __global double *batch_tally,
+                          int first_launch, long o1, long o2)
+{
+    size_t j = get_global_id(0);
+    long single = fixed_tally[j + o1];
+    long multiple = fixed_tally[j + o2];
+    long total = fixed_tally[j] + single + multiple;
+    double v0 = (double)total * (1.0 / FIXED_SCALE);
+    double v1 = (double)single * (1.0 / FIXED_SCALE);
+    double v2 = (double)multiple * (1.0 / FIXED_SCALE);
+    batch_tally[j] = first_launch ? v0 : batch_tally[j] + v0;
+    batch_tally[j + o1] = first_launch ? v1 : batch_tally[j + o1] + v1;
+    batch_tally[j + o2] = first_launch ? v2 : batch_tally[j + o2] + v2;
+    fixed_tally[j] = 0;
+    fixed_tally[j + o1] = 0;
+    fixed_tally[j + o2] = 0;
 }
 
 /* After each launch (one work-item): add the launch's per-photon records to the batch's

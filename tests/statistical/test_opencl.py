@@ -249,17 +249,36 @@ def _assert_bitwise(a, b):
 @pytest.mark.parametrize("kw", [
     dict(scene="pencil", g=0.9, albedo=0.95, grid={"n_theta": 6, "n_phi": 6}),
     dict(scene="point", g=0.3, albedo=0.9, estimator="track-length"),
+    dict(scene="point", g=0.3, albedo=0.9, orders=True, order_split=3),
 ])
 def test_same_seed_bitwise_whatever_work_group_size(kw):
-    ref = _run_backend(kw, local_size=1, global_size=3)
+    """The same tallies bitwise whatever the work-group and global sizes, and with private
+    tallies (a copy per work-item) or one shared tally."""
+    ref = _run_backend(kw, local_size=1, global_size=3, private_tally=False)
     for local, glob in ((4, 64), (16, 32), (2, 1000)):
-        _assert_bitwise(ref, _run_backend(kw, local_size=local, global_size=glob))
+        for private in (False, True):
+            _assert_bitwise(ref, _run_backend(kw, local_size=local, global_size=glob,
+                                              private_tally=private))
     # launches of another size: the same up to the rounding of the float64 partial sums
     other = _run_backend(kw, local_size=1, global_size=3, launch_photons=700)
     for (t1, r1, s1, e1), (t2, r2, s2, e2) in zip(ref, other):
         assert e1 == e2
         np.testing.assert_allclose(t1, t2, rtol=1e-12, atol=1e-12)
         np.testing.assert_allclose(s1, s2, rtol=1e-12)
+
+
+@needs_device
+def test_private_tallies_equal_the_shared_tally():
+    """Private tallies (a copy per work-item, plain adds) give the shared tally's sums
+    bitwise: a work-item adding into another's copy would lose updates in a race. The case
+    has many work-items adding into few bins (the on-axis radiance bins of the uncollided
+    beam, every one of 20000 photons): with the radiance of all work-items added into the
+    first copy (a bug this test caught), 38 of 60 batches of 15 repeated runs differed."""
+    kw = dict(scene="pencil", g=-0.7, albedo=0.7, weighting="analog", include_uncollided=True,
+              grid={"n_rho": 6, "n_z": 10, "n_theta": 6, "n_phi": 1})
+    shared = _run_backend(kw, photons=20000, private_tally=False)
+    for _ in range(3):
+        _assert_bitwise(shared, _run_backend(kw, photons=20000, private_tally=True))
 
 
 @needs_device

@@ -155,10 +155,13 @@ def test_point_order_sums_equal_totals(estimator, backend):
            _tolerance(res, backend, t["fluence_multiple"].values.max()), "orders 2..(>= 4)")
 
 
-def test_orders_off_and_defaults():
+@pytest.mark.parametrize("estimator", ["collision", "track-length"])
+def test_orders_off_and_defaults(estimator, backend):
     """orders: on by default for the pencil scene, off for the point scene; off writes none
-    of the order tallies and leaves the totals bitwise unchanged (same seed)."""
-    kw = dict(g=0.8, albedo=0.9, photons=2000, seed=6)
+    of the order tallies and leaves the totals and their errors bitwise unchanged (same
+    seed; OpenCL forms a total with orders on as the integer sum of its uncollided part, the
+    once and the multiply scattered bins, so this checks that sum)."""
+    kw = dict(g=0.8, albedo=0.9, photons=2000, seed=6, estimator=estimator, backend=backend)
     pen_on = simulate(scene="pencil", grid={"n_rho": 6, "n_z": 10, "n_theta": 6, "n_phi": 4},
                       **kw)
     pen_off = simulate(scene="pencil", orders=False,

@@ -305,12 +305,13 @@ def test_exact_tangent_flight_scores_one_bin():
 @pytest.mark.parametrize("scene,extra", SCENE_GRIDS,
                          ids=["point", "point-dyadic", "pencil", "pencil-dyadic"])
 def test_opencl_walk_equals_numba_walk(scene, extra):
-    """The kernel's score_track on the same flights (kernel score_flights): numba's values
-    up to the fixed-point rounding, 2^-33 per piece and row (the kernel's arithmetic is
-    numba's, operation for operation, without contractions)."""
+    """The kernel's score_track on the same flights (kernel score_flights, then the
+    backend's fold, which forms the totals with orders on): numba's values up to the
+    fixed-point rounding, 2^-33 per piece and row (the kernel's arithmetic is numba's,
+    operation for operation, without contractions)."""
     import pyopencl as cl
 
-    from scatterlib.tracer_opencl import FIXED_SCALE, _program, select_device
+    from scatterlib.tracer_opencl import FIXED_SCALE, OpenCLBackend
 
     par, ipar = _setup(scene, extra)
     ns, nrows = n_space(ipar), n_spatial_rows(ipar)
@@ -322,17 +323,18 @@ def test_opencl_walk_equals_numba_walk(scene, extra):
         i1, _ = space_bin(*(p + fp * u), par, ipar)
         rows.append([*p, *u, fp, i0, i1, 0.7, float(scatterings)])
         score_track((*p, *u, fp, i0, i1, 0.7, scatterings), par, ipar, walk)
-    ctx, queue, prg = _program(select_device(), 0)
-    mf = cl.mem_flags
-    bufs = [cl.Buffer(ctx, mf.READ_ONLY | mf.COPY_HOST_PTR, hostbuf=np.ascontiguousarray(a))
-            for a in (par, ipar, np.array(rows, dtype=np.float64))]
-    fixed = np.zeros(nrows * ns, np.int64)
-    fixed_buf = cl.Buffer(ctx, mf.READ_WRITE | mf.COPY_HOST_PTR, hostbuf=fixed)
-    cl.Kernel(prg, "score_flights")(queue, (1,), (1,), *bufs[:2], bufs[2], np.int64(len(rows)),
-                                     fixed_buf)
-    cl.enqueue_copy(queue, fixed, fixed_buf)
+    be = OpenCLBackend(par, ipar, private_tally=False)
+    ctx, queue = be.ctx, be.queue
+    flights_buf = cl.Buffer(ctx, cl.mem_flags.READ_ONLY | cl.mem_flags.COPY_HOST_PTR,
+                            hostbuf=np.array(rows, dtype=np.float64))
+    cl.Kernel(be.kernel.program, "score_flights")(queue, (1,), (1,), be.par_buf, be.ipar_buf,
+                                                  flights_buf, np.int64(len(rows)),
+                                                  be.fixed_tally_buf)
+    tally, tally_buf = be.slots[0][0], be.slots[0][3]
+    be._fold(tally_buf, True)
+    cl.enqueue_copy(queue, tally, tally_buf)
     queue.finish()
-    kernel = fixed.reshape(nrows, ns) / FIXED_SCALE
+    kernel = tally[:nrows * ns].reshape(nrows, ns)
     # pieces per bin and row: at most 2 per z piece and surface; 2 x flights is generous
     np.testing.assert_allclose(kernel, walk, rtol=0, atol=2 * len(rows) * 0.5 / FIXED_SCALE)
     assert np.all(kernel[walk == 0.0] == 0.0) and np.all(kernel[walk > 1e-6] != 0.0)
