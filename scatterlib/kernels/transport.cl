@@ -45,16 +45,36 @@
 #ifndef FREE_PATH_LOG
 #define FREE_PATH_LOG log
 #endif
-/* On x86 with clang (PoCL's CPU device), OpenCL's sqrt and rint are out-of-line library
- * calls; clang's builtins are the single instructions (vsqrtsd, vroundsd) with the same
- * correctly rounded results. Other compilers get the OpenCL built-ins. */
+/* On x86 with clang (PoCL's CPU device), OpenCL's sqrt, rint, fmin, fmax and copysign are
+ * out-of-line library calls (every call spills the live floating-point registers); clang's
+ * builtins are the instructions (vsqrtsd, vroundsd, vminsd/vmaxsd with the NaN fix-up,
+ * sign-bit logic) with the same results. Other compilers get the OpenCL built-ins. MIN,
+ * MAX and ABS of integers (PoCL calls out of line for min, max and abs too) are numba's
+ * min(a, b), max(a, b) (the first argument unless the second is smaller, larger) and abs. */
 #if defined(__x86_64__) && defined(__clang__)
 #define SQRT __builtin_sqrt
 #define RINT __builtin_rint
+#define FMIN __builtin_fmin
+#define FMAX __builtin_fmax
+#define COPYSIGN __builtin_copysign
 #else
 #define SQRT sqrt
 #define RINT rint
+#define FMIN fmin
+#define FMAX fmax
+#define COPYSIGN copysign
 #endif
+/* atom_add is an out-of-line call on PoCL too; clang's __atomic_fetch_add is the one
+ * instruction (lock add). Relaxed order suffices: only the final sums are read, after the
+ * launch. */
+#if defined(__x86_64__) && defined(__clang__)
+#define ATOMIC_ADD(p, v) __atomic_fetch_add(p, v, __ATOMIC_RELAXED)
+#else
+#define ATOMIC_ADD(p, v) atom_add(p, v)
+#endif
+#define MIN(a, b) ((b) < (a) ? (b) : (a))
+#define MAX(a, b) ((b) > (a) ? (b) : (a))
+#define ABS(a) ((a) < 0 ? -(a) : (a))
 /* On x86 CPUs, clang's SLP vectoriser packs the two independent draws of random_azimuth
  * into one vector 64-bit multiply chain (vpmullq, 15 cycles latency against 3 for a scalar
  * imul), which made the whole kernel 18 % slower on PoCL. An empty asm that makes the second
@@ -146,7 +166,7 @@ inline void fixed_point_add(__global long *bin, double value, const Params *P)
         if (P->own_tally)
             *bin += q;
         else
-            atom_add((volatile __global long *)bin, q);
+            ATOMIC_ADD((volatile __global long *)bin, q);
     }
 }
 
@@ -246,7 +266,7 @@ INLINE void rotate(double *ux, double *uy, double *uz,
                    double cos_t, double sin_t, double cos_p, double sin_p)
 {
     double x = *ux, y = *uy, z = *uz;
-    double sign = copysign(1.0, z);
+    double sign = COPYSIGN(1.0, z);
     double a = -1.0 / (sign + z);
     double b = x * y * a;
     double t1x = 1.0 + sign * x * x * a, t1y = sign * b, t1z = -sign * x;
@@ -302,7 +322,7 @@ INLINE int space_bin(double x, double y, double z, const Params *P, double *radi
 inline int direction_bin(double x, double y, double rho, double ux, double uy, double uz,
                          const Params *P)
 {
-    int it = (int)(acos(fmin(1.0, fmax(-1.0, uz))) / P->dth);
+    int it = (int)(acos(FMIN(1.0, FMAX(-1.0, uz))) / P->dth);
     if (it >= P->nth)
         it = P->nth - 1;
     double phi = 0.0 - P->phi0;
@@ -328,7 +348,7 @@ INLINE void order_rows(long scatterings, const Params *P, int *order_row, int *s
         *order_row = scatterings == 1 ? T_SINGLE : T_MULTIPLE;
     *split_row = -1;
     if (P->split > 0 && scatterings > 0)
-        *split_row = T_ORDER + (int)min(scatterings, (long)P->split) - 1;
+        *split_row = T_ORDER + (int)MIN(scatterings, (long)P->split) - 1;
 }
 
 /* Collision estimator (sigma_t = 1): add the weight arriving at a collision to fluence,
@@ -391,7 +411,7 @@ INLINE int radial_bin(double radius, const Params *P)
 {
     if (radius >= P->max1)
         return P->n1;
-    return min((int)(radius / P->d1), P->n1 - 1);
+    return MIN((int)(radius / P->d1), P->n1 - 1);
 }
 
 /* z slab of a height (pencil), as space_bin bins it; -1 below the grid, n2 above it. */
@@ -437,8 +457,8 @@ INLINE double score_radial(double t0, double t1, int ir0, int ir1, int iz, doubl
     const int n1 = P->n1;
     const int n2 = P->n2;
     const double d1 = P->d1;
-    int inner = min(ir0, ir1);
-    int outer = max(ir0, ir1);
+    int inner = MIN(ir0, ir1);
+    int outer = MAX(ir0, ir1);
     int passes = t0 < tc && tc < t1; /* the closest approach lies on the piece */
     /* Start: the outer end's bin (or the grid's outer surface) */
     int b = outer;
@@ -447,8 +467,8 @@ INLINE double score_radial(double t0, double t1, int ir0, int ir1, int iz, doubl
         double r_k = n1 * d1;
         if (!(inner < n1 || (passes && r_k * r_k > h2)))
             return 0.0;
-        double s = SQRT(fmax((r_k * r_k - h2) * inv_a, 0.0));
-        l_hi = fmax(fmin(tc + s, t1) - fmax(tc - s, t0), 0.0);
+        double s = SQRT(FMAX((r_k * r_k - h2) * inv_a, 0.0));
+        l_hi = FMAX(FMIN(tc + s, t1) - FMAX(tc - s, t0), 0.0);
         b = n1 - 1;
     }
     double scored = l_hi; /* OpenCL only: overflow bound */
@@ -457,8 +477,8 @@ INLINE double score_radial(double t0, double t1, int ir0, int ir1, int iz, doubl
         double r_k = b * d1;
         if (!(b > inner || (passes && r_k * r_k > h2)))
             break;
-        double s = SQRT(fmax((r_k * r_k - h2) * inv_a, 0.0));
-        double l_lo = fmin(fmax(fmin(tc + s, t1) - fmax(tc - s, t0), 0.0), l_hi);
+        double s = SQRT(FMAX((r_k * r_k - h2) * inv_a, 0.0));
+        double l_lo = FMIN(FMAX(FMIN(tc + s, t1) - FMAX(tc - s, t0), 0.0), l_hi);
         score_segment(b * n2 + iz, l_hi - l_lo, weight, scatterings, order_row, split_row, P,
                       spatial_tally);
         l_hi = l_lo;
@@ -512,7 +532,7 @@ INLINE double score_track(const Flight *flight, const Params *P,
         if (pencil)
             inv_a = 1.0 / a;
         tc = -bh * inv_a;
-        h2 = fmax(c0 + bh * tc, 0.0);
+        h2 = FMAX(c0 + bh * tc, 0.0);
     }
     if (!pencil) { /* one slab: the whole flight, radial bins from the spatial bins */
         int ir = space_index >= 0 ? space_index : n1;
@@ -525,12 +545,12 @@ INLINE double score_track(const Flight *flight, const Params *P,
     int ir = radial_bin(SQRT(c0), P);
     int step = iz_end > iz ? 1 : -1;
     double t0 = 0.0;
-    const int n_pieces = abs(iz_end - iz) + 1; /* iz moves in the loop */
+    const int n_pieces = ABS(iz_end - iz) + 1; /* iz moves in the loop */
     for (int j = 0; j < n_pieces; j++) {
         double t1;
         if (iz != iz_end) { /* the piece ends on the next plane */
             int k = step > 0 ? iz + 1 : iz;
-            t1 = fmin(fmax((P->zmin + k * P->d2 - z) / uz, t0), free_path);
+            t1 = FMIN(FMAX((P->zmin + k * P->d2 - z) / uz, t0), free_path);
         } else { /* the last piece ends with the flight */
             t1 = free_path;
         }
