@@ -96,6 +96,14 @@ def pocl_cpu(device) -> bool:
         bool(device.type & cl.device_type.CPU)
 
 
+def _aligned_zeros(n: int, align: int = 4096) -> np.ndarray:
+    """float64 zeros whose data starts on an ``align``-byte boundary (a USE_HOST_PTR buffer
+    that the device can use in place)."""
+    raw = np.zeros(8 * n + align, np.uint8)
+    offset = (-raw.ctypes.data) % align
+    return raw[offset:offset + 8 * n].view(np.float64)
+
+
 def fold_ranges(ipar: np.ndarray) -> tuple[list[tuple[int, int]],
                                            list[tuple[int, int, int, int]]]:
     """How the kernels fold a launch's tally (spatial rows, then radiance blocks).
@@ -208,14 +216,17 @@ class OpenCLBackend:
     ``local_size`` (work-group size), ``global_size`` (work-items of a launch; each loops
     over photons) and ``private_tally`` (True: each work-item adds into its own copy of the
     tally, False: all into one with atomics; None: private on a CPU device when the copies
-    fit in ``PRIVATE_TALLY_BYTES``) change the speed, never the result.
+    fit in ``PRIVATE_TALLY_BYTES``) and ``zero_copy`` (True: the batch tallies live in host
+    memory, mapped; False: copied from the device; None: zero copy on a CPU device) change
+    the speed, never the result.
     """
 
     name = "opencl"
 
     def __init__(self, par: np.ndarray, ipar: np.ndarray, local_size: int | None = None,
                  global_size: int | None = None, launch_photons: int = LAUNCH_PHOTONS,
-                 record_path: int = 0, private_tally: bool | None = None):
+                 record_path: int = 0, private_tally: bool | None = None,
+                 zero_copy: bool | None = None):
         cl = self.cl = _import_cl()
         self.device = select_device()
         self.ctx, self.queue, prg = _program(self.device, record_path)
@@ -252,13 +263,17 @@ class OpenCLBackend:
         self.fixed_tally_buf = cl.Buffer(self.ctx, mf.READ_WRITE, self.fixed_bytes)
         self._clear()
         # two slots, so that batch b + 1 runs on the device while the caller takes batch b:
-        # float64 batch tally, batch scalars (NSC sums, NSC squares, collisions), overflow flag
-        self.slots = []
+        # float64 batch tally, batch scalars (NSC sums, NSC squares, collisions), overflow flag.
+        # On a CPU device the batch tally lives in host memory (USE_HOST_PTR: the fold writes
+        # it in place, and mapping it is free), else it is copied after each batch.
+        self.zero_copy = cpu if zero_copy is None else bool(zero_copy)
+        self.slots, self._maps = [], [None, None]
         for _ in range(2):
-            tally, scalars = np.zeros(self.n_tally), np.zeros(2 * NSC + 1)
+            tally, scalars = _aligned_zeros(self.n_tally), np.zeros(2 * NSC + 1)
             flag = np.zeros(1, np.int32)
-            self.slots.append((tally, scalars, flag,
-                               cl.Buffer(self.ctx, mf.READ_WRITE, tally.nbytes),
+            tally_buf = (cl.Buffer(self.ctx, mf.READ_WRITE | mf.USE_HOST_PTR, hostbuf=tally)
+                         if self.zero_copy else cl.Buffer(self.ctx, mf.READ_WRITE, tally.nbytes))
+            self.slots.append((tally, scalars, flag, tally_buf,
                                cl.Buffer(self.ctx, mf.READ_WRITE, scalars.nbytes),
                                cl.Buffer(self.ctx, mf.READ_WRITE, flag.nbytes)))
         self.reduce = cl.Kernel(prg, "reduce_photons")
@@ -299,9 +314,29 @@ class OpenCLBackend:
             self.fold_orders(q, (stop - start,), None, fixed, tally_buf, first, np.int64(o1),
                              np.int64(o2), global_offset=(start,))
 
-    def _submit(self, key, first: int, count: int, slot) -> object:
-        """Enqueue a whole batch (launches, reductions, folds, copies); returns the last event."""
-        tally, scalars, flag, tally_buf, scalars_buf, flag_buf = slot
+    def _take_tally(self, i: int, blocking: bool = False) -> None:
+        """Enqueue the hand-over of slot i's batch tally to the host: map it (zero copy) or
+        copy it into the slot's array."""
+        tally, tally_buf = self.slots[i][0], self.slots[i][3]
+        if self.zero_copy:  # the mapped pointer is the host array itself (USE_HOST_PTR)
+            self._maps[i], _ = self.cl.enqueue_map_buffer(
+                self.queue, tally_buf, self.cl.map_flags.READ | self.cl.map_flags.WRITE, 0,
+                tally.shape, tally.dtype,
+                is_blocking=blocking)
+        else:
+            self.cl.enqueue_copy(self.queue, tally, tally_buf, is_blocking=blocking)
+
+    def _release_tally(self, i: int) -> None:
+        """Give slot i's batch tally back to the device (unmap) before kernels write it."""
+        if self._maps[i] is not None:
+            self._maps[i].base.release(self.queue)
+            self._maps[i] = None
+
+    def _submit(self, key, first: int, count: int, i: int) -> object:
+        """Enqueue a whole batch into slot i (launches, reductions, folds, hand-over of the
+        tally, copies); returns the last event."""
+        self._release_tally(i)
+        tally, scalars, flag, tally_buf, scalars_buf, flag_buf = self.slots[i]
         for f in range(first, first + count, self.launch_photons):
             m = min(self.launch_photons, first + count - f)
             self._transport(key, f, m)
@@ -309,7 +344,7 @@ class OpenCLBackend:
                         scalars_buf, np.int32(f == first), np.float64(BOUND_LIMIT), flag_buf)
             self._fold(tally_buf, f == first)
         cl, q = self.cl, self.queue
-        cl.enqueue_copy(q, tally, tally_buf, is_blocking=False)
+        self._take_tally(i)
         cl.enqueue_copy(q, scalars, scalars_buf, is_blocking=False)
         return cl.enqueue_copy(q, flag, flag_buf, is_blocking=False)
 
@@ -338,10 +373,12 @@ class OpenCLBackend:
             scalar_sums[1] += r * r
         return int(records[:, PH_EVENTS].astype(np.int64).sum()), False
 
-    def _retrace(self, key, first: int, count: int, slot):
-        """Trace a batch again on the safe path (after its overflow flag was raised)."""
-        tally, scalars, flag, tally_buf, scalars_buf, flag_buf = slot
+    def _retrace(self, key, first: int, count: int, i: int):
+        """Trace a batch again on the safe path (after its overflow flag was raised) into
+        slot i."""
         self.queue.finish()
+        self._release_tally(i)
+        tally, scalars, flag, tally_buf, scalars_buf, flag_buf = self.slots[i]
         scalar_sums = np.zeros((2, NSC))
         events, first_launch = 0, True
         for f in range(first, first + count, self.launch_photons):
@@ -349,7 +386,7 @@ class OpenCLBackend:
             e, first_launch = self._trace_checked(key, f, m, tally_buf, scalar_sums,
                                                   first_launch)
             events += e
-        self.cl.enqueue_copy(self.queue, tally, tally_buf)
+        self._take_tally(i, blocking=True)
         scalars[:NSC], scalars[NSC:2 * NSC], scalars[2 * NSC] = (scalar_sums[0], scalar_sums[1],
                                                                   events)
 
@@ -364,18 +401,22 @@ class OpenCLBackend:
         pending = None
         for b in range(len(starts) + 1):
             if b < len(starts):
-                slot = self.slots[b % 2]
+                i = b % 2
+                slot = self.slots[i]
                 if counts[b] > 0:
-                    done = self._submit(key, int(starts[b]), int(counts[b]), slot)
-                else:
+                    done = self._submit(key, int(starts[b]), int(counts[b]), i)
+                else:  # the host writes the (mapped) slot
+                    self._release_tally(i)
+                    self._take_tally(i, blocking=True)
                     slot[0][:], slot[1][:], slot[2][:], done = 0.0, 0.0, 0, None
-                nxt = (b, slot, done)
+                nxt = (b, i, done)
             if pending is not None:
-                pb, (tally, scalars, flag, *_), done = pending
+                pb, pi, done = pending
+                tally, scalars, flag = self.slots[pi][:3]
                 if done is not None:
                     done.wait()
                 if flag[0]:
-                    self._retrace(key, int(starts[pb]), int(counts[pb]), pending[1])
+                    self._retrace(key, int(starts[pb]), int(counts[pb]), pi)
                 scalar_sums = np.stack([scalars[:NSC], scalars[NSC:2 * NSC]])
                 yield (tally[:ns].reshape(self.n_rows, self.n_space), tally[ns:], scalar_sums,
                        int(scalars[2 * NSC]))

@@ -252,13 +252,17 @@ def _assert_bitwise(a, b):
     dict(scene="point", g=0.3, albedo=0.9, orders=True, order_split=3),
 ])
 def test_same_seed_bitwise_whatever_work_group_size(kw):
-    """The same tallies bitwise whatever the work-group and global sizes, and with private
-    tallies (a copy per work-item) or one shared tally."""
+    """The same tallies bitwise whatever the work-group and global sizes, with private
+    tallies (a copy per work-item) or one shared tally, and with the batch tallies in host
+    memory or copied."""
     ref = _run_backend(kw, local_size=1, global_size=3, private_tally=False)
     for local, glob in ((4, 64), (16, 32), (2, 1000)):
         for private in (False, True):
             _assert_bitwise(ref, _run_backend(kw, local_size=local, global_size=glob,
                                               private_tally=private))
+    # the batch tallies mapped in host memory or copied from the device
+    for zero_copy in (False, True):
+        _assert_bitwise(ref, _run_backend(kw, zero_copy=zero_copy))
     # launches of another size: the same up to the rounding of the float64 partial sums
     other = _run_backend(kw, local_size=1, global_size=3, launch_photons=700)
     for (t1, r1, s1, e1), (t2, r2, s2, e2) in zip(ref, other):
