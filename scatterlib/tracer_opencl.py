@@ -10,12 +10,17 @@ Device: ``PYOPENCL_CTX`` (pyopencl's syntax, e.g. ``0:0`` = platform 0, device 0
 otherwise the first device of the first platform that has one.
 
 Precision and determinism: the kernel adds tally contributions as int64 fixed point,
-``round(v * FIXED_SCALE)``, with ``atom_add``; integer addition is associative, so a launch's
-sums are the same whatever the work-group size, global size or scheduling. Per-photon scalars
+``round(v * FIXED_SCALE)``, with atomic adds into one tally or, where the copies are small
+(``PRIVATE_TALLY_BYTES``), plain adds into each work-item's own copy; integer addition is
+associative, so a launch's sums are the same whatever the work-group size, global size,
+copies or scheduling. With the order tallies on, the totals are formed in the fold as the
+exact integer sums of their rest (uncollided light), once and multiply scattered bins
+(:func:`fold_ranges`). Per-photon scalars
 are written to a per-photon record and summed in photon order (kernel ``reduce_photons``, as
 numba does). A batch is traced as launches of at most ``launch_photons`` photons (a function
 of the photon numbers only); kernel ``fold`` adds each launch's integer sums to the batch's
-float64 sums, in launch order. Each photon also reports an upper bound of what it added to any
+float64 sums, in launch order (on a CPU device the batch sums live in host memory and are
+mapped, not copied). Each photon also reports an upper bound of what it added to any
 one bin; a launch whose total bound could overflow int64 raises a flag and its batch is traced
 again on a host-checked path in launches halved until each fits, so overflow cannot pass
 silently. Details and numbers: docs/opencl.md.

@@ -23,10 +23,13 @@
  *     per-photon record), RECORD_PATH (0 in production; > 0 records the first collisions of
  *     each photon, as the numba tracer's `path` argument does), optionally FREE_PATH_LOG.
  *
- * Tallies are int64 fixed point, added with atom_add (cl_khr_int64_base_atomics): integer
- * addition is associative, so the sums do not depend on the work-group size or on the order
- * in which work-items run. The kernel `fold` adds each launch's integer sums to the batch's
- * float64 sums, element by element in launch order (also deterministic). Per-photon scalars
+ * Tallies are int64 fixed point, added atomically (cl_khr_int64_base_atomics) into one tally
+ * or, where the host chooses private tallies, plainly into each work-item's own copy: integer
+ * addition is associative, so the sums do not depend on the work-group size, the copies or
+ * the order in which work-items run. The kernels `sum_copies`, `fold` and `fold_orders` add
+ * each launch's integer sums to the batch's float64 sums, element by element in launch
+ * order (also deterministic); with the order tallies on, `fold_orders` forms the totals
+ * (total_add). Per-photon scalars
  * go to a per-photon record that the kernel `reduce_photons` sums in photon order. Work-items
  * loop over photons (persistent threads): work-item k of a launch of
  * G work-items traces photons first + k, first + k + G, ...
