@@ -23,10 +23,13 @@
  *     per-photon record), RECORD_PATH (0 in production; > 0 records the first collisions of
  *     each photon, as the numba tracer's `path` argument does), optionally FREE_PATH_LOG.
  *
- * Tallies are int64 fixed point, added with atom_add (cl_khr_int64_base_atomics): integer
- * addition is associative, so the sums do not depend on the work-group size or on the order
- * in which work-items run. The kernel `fold` adds each launch's integer sums to the batch's
- * float64 sums, element by element in launch order (also deterministic). Per-photon scalars
+ * Tallies are int64 fixed point, added atomically (cl_khr_int64_base_atomics) into one tally
+ * or, where the host chooses private tallies, plainly into each work-item's own copy: integer
+ * addition is associative, so the sums do not depend on the work-group size, the copies or
+ * the order in which work-items run. The kernels `sum_copies`, `fold` and `fold_orders` add
+ * each launch's integer sums to the batch's float64 sums, element by element in launch
+ * order (also deterministic); with the order tallies on, `fold_orders` forms the totals
+ * (total_add). Per-photon scalars
  * go to a per-photon record that the kernel `reduce_photons` sums in photon order. Work-items
  * loop over photons (persistent threads): work-item k of a launch of
  * G work-items traces photons first + k, first + k + G, ...
@@ -45,16 +48,36 @@
 #ifndef FREE_PATH_LOG
 #define FREE_PATH_LOG log
 #endif
-/* On x86 with clang (PoCL's CPU device), OpenCL's sqrt and rint are out-of-line library
- * calls; clang's builtins are the single instructions (vsqrtsd, vroundsd) with the same
- * correctly rounded results. Other compilers get the OpenCL built-ins. */
+/* On x86 with clang (PoCL's CPU device), OpenCL's sqrt, rint, fmin, fmax and copysign are
+ * out-of-line library calls (every call spills the live floating-point registers); clang's
+ * builtins are the instructions (vsqrtsd, vroundsd, vminsd/vmaxsd with the NaN fix-up,
+ * sign-bit logic) with the same results. Other compilers get the OpenCL built-ins. MIN,
+ * MAX and ABS of integers (PoCL calls out of line for min, max and abs too) are numba's
+ * min(a, b), max(a, b) (the first argument unless the second is smaller, larger) and abs. */
 #if defined(__x86_64__) && defined(__clang__)
 #define SQRT __builtin_sqrt
 #define RINT __builtin_rint
+#define FMIN __builtin_fmin
+#define FMAX __builtin_fmax
+#define COPYSIGN __builtin_copysign
 #else
 #define SQRT sqrt
 #define RINT rint
+#define FMIN fmin
+#define FMAX fmax
+#define COPYSIGN copysign
 #endif
+/* atom_add is an out-of-line call on PoCL too; clang's __atomic_fetch_add is the one
+ * instruction (lock add). Relaxed order suffices: only the final sums are read, after the
+ * launch. */
+#if defined(__x86_64__) && defined(__clang__)
+#define ATOMIC_ADD(p, v) __atomic_fetch_add(p, v, __ATOMIC_RELAXED)
+#else
+#define ATOMIC_ADD(p, v) atom_add(p, v)
+#endif
+#define MIN(a, b) ((b) < (a) ? (b) : (a))
+#define MAX(a, b) ((b) > (a) ? (b) : (a))
+#define ABS(a) ((a) < 0 ? -(a) : (a))
 /* On x86 CPUs, clang's SLP vectoriser packs the two independent draws of random_azimuth
  * into one vector 64-bit multiply chain (vpmullq, 15 cycles latency against 3 for a scalar
  * imul), which made the whole kernel 18 % slower on PoCL. An empty asm that makes the second
@@ -84,6 +107,7 @@
 typedef struct {
     double g, alb, cut2, rthr, rsurv, max1, zmin, d1, d2, dth, dph, phi0;
     int scene, n1, n2, nth, nph, analog, track, unc, orders, split;
+    int own_tally; /* the work-item owns its copy of the tally: plain adds, no atomics */
     long n_space; /* rows of the spatial tally are n_space apart (numba: a 2-d array) */
     long n_rad;   /* blocks of the radiance tally are n_rad apart */
 } Params;
@@ -121,23 +145,44 @@ INLINE Params load_params(__global const double *par, __global const long *ipar)
     P.unc = ipar[I_UNC] != 0;
     P.orders = ipar[I_ORDERS] != 0;
     P.split = (int)ipar[I_SPLIT];
+    P.own_tally = 0; /* set by the kernel transport */
     P.n_space = (long)P.n1 * P.n2;
     P.n_rad = P.n_space * (P.nth * P.nph);
     return P;
 }
 
 /* Fixed-point tallies: where numba writes `tally[row, i] += v`, the twin calls
- * fixed_point_add(tally + row * n_space + i, v), which adds round(v * FIXED_SCALE) to an
- * int64 bin (round to nearest; zeros cost nothing). Overflow bound: every value added to any
- * bin of any row (totals, uncollided, once and multiply scattered, fluence by order, each
- * radiance block) is one of a photon's contributions w (collision; |w u.e| <= w for the
- * irradiance rows) or w x length (track), and a bin gets each contribution at most once, so
- * the photon's sum of them (PH_BOUND, reduce_photons) bounds every bin of every row. */
-inline void fixed_point_add(__global long *bin, double value)
+ * fixed_point_add(tally + row * n_space + i, v, P), which adds round(v * FIXED_SCALE) to an
+ * int64 bin (round to nearest; zeros cost nothing): with atom_add into the launch's one
+ * shared tally, or with a plain add when the work-item owns its copy (P->own_tally; the
+ * host's choice, "Private tallies" in docs/opencl.md; fold sums the copies). Overflow
+ * bound: every value added to any bin of any row (totals, uncollided, once and multiply
+ * scattered, fluence by order, each radiance block) is one of a photon's contributions w
+ * (collision; |w u.e| <= w for the irradiance rows) or w x length (track), and a bin gets
+ * each contribution at most once, so the photon's sum of them (PH_BOUND, reduce_photons)
+ * bounds every bin of every row, a copy's or the sum of the copies, and a total formed by
+ * the fold (total_add) as well. */
+inline void fixed_point_add(__global long *bin, double value, const Params *P)
 {
     long q = (long)RINT(value * FIXED_SCALE);
-    if (q != 0)
-        atom_add((volatile __global long *)bin, q);
+    if (q != 0) {
+        if (P->own_tally)
+            *bin += q;
+        else
+            ATOMIC_ADD((volatile __global long *)bin, q);
+    }
+}
+
+/* The add into a bin of the totals (rows T_FLUENCE, T_IRR1, T_IRR2 and radiance block 0).
+ * With the order tallies on, scattered light (order_row >= 0) goes to its order's row only,
+ * and the fold forms each total as its own row (the light that has not scattered) + single +
+ * multiple (kernel fold_orders): the same integer sum of the same rounded contributions as
+ * adding each one to the total as well (integer addition is exact and associative), one
+ * atomic add fewer per scored value. */
+inline void total_add(__global long *bin, double value, int order_row, const Params *P)
+{
+    if (order_row < 0)
+        fixed_point_add(bin, value, P);
 }
 /* ============================ <<< OPENCL ONLY ============================ */
 
@@ -224,7 +269,7 @@ INLINE void rotate(double *ux, double *uy, double *uz,
                    double cos_t, double sin_t, double cos_p, double sin_p)
 {
     double x = *ux, y = *uy, z = *uz;
-    double sign = copysign(1.0, z);
+    double sign = COPYSIGN(1.0, z);
     double a = -1.0 / (sign + z);
     double b = x * y * a;
     double t1x = 1.0 + sign * x * x * a, t1y = sign * b, t1z = -sign * x;
@@ -280,7 +325,7 @@ INLINE int space_bin(double x, double y, double z, const Params *P, double *radi
 inline int direction_bin(double x, double y, double rho, double ux, double uy, double uz,
                          const Params *P)
 {
-    int it = (int)(acos(fmin(1.0, fmax(-1.0, uz))) / P->dth);
+    int it = (int)(acos(FMIN(1.0, FMAX(-1.0, uz))) / P->dth);
     if (it >= P->nth)
         it = P->nth - 1;
     double phi = 0.0 - P->phi0;
@@ -306,7 +351,7 @@ INLINE void order_rows(long scatterings, const Params *P, int *order_row, int *s
         *order_row = scatterings == 1 ? T_SINGLE : T_MULTIPLE;
     *split_row = -1;
     if (P->split > 0 && scatterings > 0)
-        *split_row = T_ORDER + (int)min(scatterings, (long)P->split) - 1;
+        *split_row = T_ORDER + (int)MIN(scatterings, (long)P->split) - 1;
 }
 
 /* Collision estimator (sigma_t = 1): add the weight arriving at a collision to fluence,
@@ -323,40 +368,43 @@ inline void score_collision(double x, double y, double z, double ux, double uy, 
     int order_row, split_row;
     order_rows(scatterings, P, &order_row, &split_row);
     if (P->track == 0) {
-        fixed_point_add(spatial_tally + T_FLUENCE * ns + space_index, weight);
+        total_add(spatial_tally + T_FLUENCE * ns + space_index, weight, order_row, P);
         if (scatterings == 0)
-            fixed_point_add(spatial_tally + T_UNCOLLIDED * ns + space_index, weight);
+            fixed_point_add(spatial_tally + T_UNCOLLIDED * ns + space_index, weight, P);
         if (order_row >= 0)
-            fixed_point_add(spatial_tally + (order_row + T_FLUENCE) * ns + space_index, weight);
+            fixed_point_add(spatial_tally + (order_row + T_FLUENCE) * ns + space_index, weight,
+                            P);
         if (split_row >= 0)
-            fixed_point_add(spatial_tally + split_row * ns + space_index, weight);
+            fixed_point_add(spatial_tally + split_row * ns + space_index, weight, P);
     }
     if (pencil) {
         if (rho > 0.0) {
             double e_rho = weight * (ux * x + uy * y) / rho;
-            fixed_point_add(spatial_tally + T_IRR1 * ns + space_index, e_rho);
+            total_add(spatial_tally + T_IRR1 * ns + space_index, e_rho, order_row, P);
             if (order_row >= 0)
-                fixed_point_add(spatial_tally + (order_row + T_IRR1) * ns + space_index, e_rho);
+                fixed_point_add(spatial_tally + (order_row + T_IRR1) * ns + space_index, e_rho,
+                                P);
         }
-        fixed_point_add(spatial_tally + T_IRR2 * ns + space_index, weight * uz);
+        total_add(spatial_tally + T_IRR2 * ns + space_index, weight * uz, order_row, P);
         if (order_row >= 0)
             fixed_point_add(spatial_tally + (order_row + T_IRR2) * ns + space_index,
-                            weight * uz);
+                            weight * uz, P);
         if (scatterings > 0 || P->unc != 0) {
             int direction_index = direction_bin(x, y, rho, ux, uy, uz, P);
             long bin_index = (long)space_index * (P->nth * P->nph) + direction_index;
-            fixed_point_add(radiance_tally + bin_index, weight);
+            total_add(radiance_tally + bin_index, weight, order_row, P);
             if (order_row >= 0) {
                 long block = scatterings == 1 ? R_SINGLE : R_MULTIPLE;
                 long n_rad = P->n_rad;
-                fixed_point_add(radiance_tally + block * n_rad + bin_index, weight);
+                fixed_point_add(radiance_tally + block * n_rad + bin_index, weight, P);
             }
         }
     } else {
         double e_r = weight * (ux * x + uy * y + uz * z) / rho;
-        fixed_point_add(spatial_tally + T_IRR1 * ns + space_index, e_r);
+        total_add(spatial_tally + T_IRR1 * ns + space_index, e_r, order_row, P);
         if (order_row >= 0)
-            fixed_point_add(spatial_tally + (order_row + T_IRR1) * ns + space_index, e_r);
+            fixed_point_add(spatial_tally + (order_row + T_IRR1) * ns + space_index, e_r,
+                            P);
     }
 }
 
@@ -366,7 +414,7 @@ INLINE int radial_bin(double radius, const Params *P)
 {
     if (radius >= P->max1)
         return P->n1;
-    return min((int)(radius / P->d1), P->n1 - 1);
+    return MIN((int)(radius / P->d1), P->n1 - 1);
 }
 
 /* z slab of a height (pencil), as space_bin bins it; -1 below the grid, n2 above it. */
@@ -388,14 +436,15 @@ INLINE void score_segment(int space_index, double length, double weight, long sc
                           __global long *spatial_tally)
 {
     const long ns = P->n_space;
-    fixed_point_add(spatial_tally + T_FLUENCE * ns + space_index, weight * length);
+    total_add(spatial_tally + T_FLUENCE * ns + space_index, weight * length, order_row, P);
     if (scatterings == 0)
-        fixed_point_add(spatial_tally + T_UNCOLLIDED * ns + space_index, weight * length);
+        fixed_point_add(spatial_tally + T_UNCOLLIDED * ns + space_index, weight * length,
+                        P);
     if (order_row >= 0)
         fixed_point_add(spatial_tally + (order_row + T_FLUENCE) * ns + space_index,
-                        weight * length);
+                        weight * length, P);
     if (split_row >= 0)
-        fixed_point_add(spatial_tally + split_row * ns + space_index, weight * length);
+        fixed_point_add(spatial_tally + split_row * ns + space_index, weight * length, P);
 }
 
 /* Track-length estimator of the piece [t0, t1] of a flight that stays in z slab iz (the
@@ -411,8 +460,8 @@ INLINE double score_radial(double t0, double t1, int ir0, int ir1, int iz, doubl
     const int n1 = P->n1;
     const int n2 = P->n2;
     const double d1 = P->d1;
-    int inner = min(ir0, ir1);
-    int outer = max(ir0, ir1);
+    int inner = MIN(ir0, ir1);
+    int outer = MAX(ir0, ir1);
     int passes = t0 < tc && tc < t1; /* the closest approach lies on the piece */
     /* Start: the outer end's bin (or the grid's outer surface) */
     int b = outer;
@@ -421,8 +470,8 @@ INLINE double score_radial(double t0, double t1, int ir0, int ir1, int iz, doubl
         double r_k = n1 * d1;
         if (!(inner < n1 || (passes && r_k * r_k > h2)))
             return 0.0;
-        double s = SQRT(fmax((r_k * r_k - h2) * inv_a, 0.0));
-        l_hi = fmax(fmin(tc + s, t1) - fmax(tc - s, t0), 0.0);
+        double s = SQRT(FMAX((r_k * r_k - h2) * inv_a, 0.0));
+        l_hi = FMAX(FMIN(tc + s, t1) - FMAX(tc - s, t0), 0.0);
         b = n1 - 1;
     }
     double scored = l_hi; /* OpenCL only: overflow bound */
@@ -431,8 +480,8 @@ INLINE double score_radial(double t0, double t1, int ir0, int ir1, int iz, doubl
         double r_k = b * d1;
         if (!(b > inner || (passes && r_k * r_k > h2)))
             break;
-        double s = SQRT(fmax((r_k * r_k - h2) * inv_a, 0.0));
-        double l_lo = fmin(fmax(fmin(tc + s, t1) - fmax(tc - s, t0), 0.0), l_hi);
+        double s = SQRT(FMAX((r_k * r_k - h2) * inv_a, 0.0));
+        double l_lo = FMIN(FMAX(FMIN(tc + s, t1) - FMAX(tc - s, t0), 0.0), l_hi);
         score_segment(b * n2 + iz, l_hi - l_lo, weight, scatterings, order_row, split_row, P,
                       spatial_tally);
         l_hi = l_lo;
@@ -486,7 +535,7 @@ INLINE double score_track(const Flight *flight, const Params *P,
         if (pencil)
             inv_a = 1.0 / a;
         tc = -bh * inv_a;
-        h2 = fmax(c0 + bh * tc, 0.0);
+        h2 = FMAX(c0 + bh * tc, 0.0);
     }
     if (!pencil) { /* one slab: the whole flight, radial bins from the spatial bins */
         int ir = space_index >= 0 ? space_index : n1;
@@ -499,12 +548,12 @@ INLINE double score_track(const Flight *flight, const Params *P,
     int ir = radial_bin(SQRT(c0), P);
     int step = iz_end > iz ? 1 : -1;
     double t0 = 0.0;
-    const int n_pieces = abs(iz_end - iz) + 1; /* iz moves in the loop */
+    const int n_pieces = ABS(iz_end - iz) + 1; /* iz moves in the loop */
     for (int j = 0; j < n_pieces; j++) {
         double t1;
         if (iz != iz_end) { /* the piece ends on the next plane */
             int k = step > 0 ? iz + 1 : iz;
-            t1 = fmin(fmax((P->zmin + k * P->d2 - z) / uz, t0), free_path);
+            t1 = FMIN(FMAX((P->zmin + k * P->d2 - z) / uz, t0), free_path);
         } else { /* the last piece ends with the flight */
             t1 = free_path;
         }
@@ -706,17 +755,19 @@ INLINE long trace_photon(ulong key, ulong photon, const Params *P,
 /* Trace photons first_photon .. first_photon + n_photons - 1 (numba: trace_batches). Photon
  * i of the launch writes its scalars, overflow bound and collisions to photon_records[i]
  * (PH_LEN doubles) and, when RECORD_PATH > 0, its first collisions to paths[i]
- * (RECORD_PATH x PATH_LEN doubles). fixed_tally holds the NTAL + order_split spatial rows,
- * then the radiance blocks (all scattered light; with orders on, once and multiply
- * scattered). */
+ * (RECORD_PATH x PATH_LEN doubles). A tally holds the NTAL + order_split spatial rows, then
+ * the radiance blocks (all scattered light; with orders on, once and multiply scattered).
+ * copy_stride 0: fixed_tally is the one tally of all work-items (atomic adds); > 0: work-item
+ * k owns the tally at fixed_tally + k * copy_stride (plain adds; global size copies). */
 __kernel void transport(ulong key, long first_photon, long n_photons,
                         __global const double *par, __global const long *ipar,
                         __global long *fixed_tally, __global double *photon_records,
-                        __global double *paths)
+                        __global double *paths, long copy_stride)
 {
-    const Params P = load_params(par, ipar);
-    __global long *spatial_tally = fixed_tally;
-    __global long *radiance_tally = fixed_tally + (NTAL + P.split) * P.n_space;
+    Params P = load_params(par, ipar);
+    P.own_tally = copy_stride > 0;
+    __global long *spatial_tally = fixed_tally + get_global_id(0) * copy_stride;
+    __global long *radiance_tally = spatial_tally + (NTAL + P.split) * P.n_space;
     for (long i = get_global_id(0); i < n_photons; i += get_global_size(0)) {
         __global double *photon_scalars = photon_records + i * PH_LEN;
         long events = trace_photon(key, (ulong)(first_photon + i), &P, spatial_tally,
@@ -744,14 +795,50 @@ __kernel void score_flights(__global const double *par, __global const long *ipa
     }
 }
 
-/* After each launch: add the launch's fixed-point sums to the batch's float64 sums (first
- * launch of a batch: set them) and clear the fixed-point buffer for the next launch. */
+/* Private tallies, after each launch: work-item j adds bin j of copies 1 .. n_copies - 1
+ * (copy_stride apart) to copy 0 and clears them, before fold and fold_orders. */
+__kernel void sum_copies(__global long *fixed_tally, long n_copies, long copy_stride)
+{
+    long j = get_global_id(0);
+    long sum = fixed_tally[j];
+    for (long c = 1; c < n_copies; c++) {
+        sum += fixed_tally[c * copy_stride + j];
+        fixed_tally[c * copy_stride + j] = 0;
+    }
+    fixed_tally[j] = sum;
+}
+
+/* After each launch, work-item j for bin j (the host launches it over the bins that fold
+ * alone: all of them with the order tallies off): add the launch's fixed-point sum of the
+ * bin to the batch's float64 sum (first launch of a batch: set it) and clear it for the
+ * next launch. */
 __kernel void fold(__global long *fixed_tally, __global double *batch_tally, int first_launch)
 {
     size_t j = get_global_id(0);
     double v = (double)fixed_tally[j] * (1.0 / FIXED_SCALE);
     batch_tally[j] = first_launch ? v : batch_tally[j] + v;
     fixed_tally[j] = 0;
+}
+
+/* fold of a total's bin j with the order tallies on (total_add) and of its once and
+ * multiply scattered bins, o1 and o2 further: each of the three to its batch sum, the
+ * total's getting the integer sum of all three. */
+__kernel void fold_orders(__global long *fixed_tally, __global double *batch_tally,
+                          int first_launch, long o1, long o2)
+{
+    size_t j = get_global_id(0);
+    long single = fixed_tally[j + o1];
+    long multiple = fixed_tally[j + o2];
+    long total = fixed_tally[j] + single + multiple;
+    double v0 = (double)total * (1.0 / FIXED_SCALE);
+    double v1 = (double)single * (1.0 / FIXED_SCALE);
+    double v2 = (double)multiple * (1.0 / FIXED_SCALE);
+    batch_tally[j] = first_launch ? v0 : batch_tally[j] + v0;
+    batch_tally[j + o1] = first_launch ? v1 : batch_tally[j + o1] + v1;
+    batch_tally[j + o2] = first_launch ? v2 : batch_tally[j + o2] + v2;
+    fixed_tally[j] = 0;
+    fixed_tally[j + o1] = 0;
+    fixed_tally[j + o2] = 0;
 }
 
 /* After each launch (one work-item): add the launch's per-photon records to the batch's
