@@ -67,7 +67,7 @@ fit:
   light: multiple
   # With light multiple: also fit every point to all scattered light (fits_total.h5, no
   # figures), so that the summary's "where each model wins" maps show both lights side by side.
-  # Doubles the fitting time.
+  # Doubles the least-squares fitting time (fit_total runs no emcee).
   compare_total: true
   # Extra arguments of every `scatterlib fit` call (see `scatterlib fit --help`). emcee on the
   # default bins takes ~8 CPU minutes per point, so the default sweep fits by least squares
