@@ -230,7 +230,7 @@ def test_bad_input_is_one_line_error(tmp_path, capsys):
 SETTING_ERRORS = [
     (["--subsamples", "13"], "n_sub", "--subsamples must be between 1 and 12"),
     (["--mcmc-ntau", "0"], "mcmc_settings.n_tau", "--mcmc-ntau must be > 0"),
-    (["--mcmc-max-steps", "50"], "mcmc_settings.max_steps", "--mcmc-max-steps must be >= the chunk (200)"),
+    (["--mcmc-max-steps", "50"], "mcmc_settings.max_steps", "--mcmc-max-steps must be >= the chunk (100)"),
     (["--mcmc-walkers", "5"], "mcmc_settings.n_walkers", "--mcmc-walkers must be >= 8 (0: the default)"),
     (["--min-nonzero", "0"], "min_nonzero", "--min-nonzero must be >= 1"),
     (["--mcmc", "list", "--mcmc-bin", "7,0"], "mcmc_bins",

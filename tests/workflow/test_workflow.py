@@ -329,7 +329,12 @@ def test_rerun_only_what_changed(tmp_path, fake_cli):
     assert sum(int(re.search(r"--photons (\d+)", c).group(1)) for c in chunks) == 100
     assert len({re.search(r"--seed (\d+)", c).group(1) for c in chunks}) == 1
     # emcee only at fit.mcmc_points (g = 0.9, albedo = 0.5 in config.yaml), least squares elsewhere.
-    fits = {re.search(r"g[-0-9.e]+_a[0-9.e]+", line).group(0): line for line in lines if line.startswith("fit ")}
+    # (the fit of all scattered light, for the summary's chi^2 maps, never runs emcee)
+    fit_lines = [line for line in lines if line.startswith("fit ")]
+    totals = [line for line in fit_lines if "--light total" in line]
+    assert totals and all("--mcmc none" in line for line in totals)
+    fits = {re.search(r"g[-0-9.e]+_a[0-9.e]+", line).group(0): line for line in fit_lines
+            if "--light total" not in line}
     assert sorted(fits) == ["g0.9_a0.5", "g0.9_a0.9", "g0_a0.5", "g0_a0.9"]
     assert "--mcmc none" not in fits["g0.9_a0.5"]
     assert all("--mcmc none" in line for key, line in fits.items() if key != "g0.9_a0.5")
