@@ -19,13 +19,13 @@ bitwise the same: a setting that only adds tallies must not change the totals.
 from __future__ import annotations
 
 import argparse
-import statistics
 import sys
-import time
 
 import numpy as np
 
-from bench_tracer import CASES  # run as a script, benchmarks/ is on sys.path
+# run as a script: benchmarks/ is on sys.path
+from bench_tracer import add_case_options, chosen_cases
+from paired import Disagree, best_median, ratios, run_paired, spread
 from scatterlib.config import apply_assignment, make_config, parse_assignment
 from scatterlib.kernel_params import build_params, n_radiance
 from scatterlib.rng import run_key
@@ -55,7 +55,7 @@ def runner(backend, settings, case, photons):
     key = np.uint64(run_key(cfg.seed, cfg.chunk))
     n_rad = n_radiance(ipar)
 
-    def run():
+    def run(_round=None):
         events, totals, scalars = 0, [], []
         for tal, rad, sc, ev in be.run(key, starts, counts):
             events += ev
@@ -72,48 +72,34 @@ def main(argv=None) -> int:
     ap.add_argument("--b", action="append", default=[], metavar="KEY=VALUE",
                     help="settings of side b (repeatable)")
     ap.add_argument("--backend", choices=("numba", "opencl"), default="numba")
-    ap.add_argument("--rounds", type=int, default=10)
-    ap.add_argument("--photons", type=float, default=4000,
-                    help="photons of the pencil alpha=0.99 case (others scaled as in "
-                         "bench_tracer)")
-    ap.add_argument("--cases", default="all", help="comma list of case numbers, or all")
+    add_case_options(ap, rounds=10, photons=4000)
     args = ap.parse_args(argv)
-    chosen = range(len(CASES)) if args.cases == "all" else map(int, args.cases.split(","))
     print(f"# {args.backend}: a = {' '.join(args.a) or 'defaults'}, b = "
           f"{' '.join(args.b) or 'defaults'}; collisions per CPU-second (M), "
           f"{args.rounds} rounds")
-    for ci in chosen:
-        case = CASES[ci]
-        n = int(args.photons * case[5])
+    for ci, case, n in chosen_cases(args):
         run_a = runner(args.backend, args.a, case, n)
         run_b = runner(args.backend, args.b, case, n)
         run_a(), run_b()  # compile, warm up
-        rates: dict[str, list[float]] = {"a": [], "b": []}
-        for r in range(args.rounds):
-            results = {}
-            order = [("a", run_a), ("b", run_b)]
-            for side, run in (order if r % 2 == 0 else order[::-1]):
-                c0 = time.process_time()
-                results[side] = run()
-                rates[side].append(results[side][0] / (time.process_time() - c0) / 1e6)
+
+        def check(r, results):
             (e1, t1, s1), (e2, t2, s2) = results["a"], results["b"]
             if not (e1 == e2 and t1.tobytes() == t2.tobytes() and s1.shape == s2.shape):
-                print(f"ab_settings: case {ci}: the totals differ between a and b",
-                      file=sys.stderr)
-                return 1
+                raise Disagree("the totals differ between a and b")
             common = min(s1.shape[-1], s2.shape[-1])
             if s1[..., :common].tobytes() != s2[..., :common].tobytes():
-                print(f"ab_settings: case {ci}: the scalars differ between a and b",
-                      file=sys.stderr)
-                return 1
+                raise Disagree("the scalars differ between a and b")
+
+        try:
+            rates, _ = run_paired({"a": run_a, "b": run_b}, args.rounds, check=check)
+        except Disagree as exc:
+            print(f"ab_settings: case {ci}: {exc}", file=sys.stderr)
+            return 1
         a, b = rates["a"], rates["b"]
-        ratios = [y / x for x, y in zip(a, b)]
         scene, _, _, est, wt, _ = case
-        print(f"{ci} {scene:6s} {est:12s} {wt:8s} a best {max(a):6.2f} median "
-              f"{statistics.median(a):6.2f} | b best {max(b):6.2f} median "
-              f"{statistics.median(b):6.2f} | b/a median paired "
-              f"{statistics.median(ratios):5.3f} [{min(ratios):.3f}, {max(ratios):.3f}]; "
-              "totals bitwise equal", flush=True)
+        print(f"{ci} {scene:6s} {est:12s} {wt:8s} a {best_median(a)} | b {best_median(b)} | "
+              f"b/a median paired {spread(ratios(a, b), width=5)}; totals bitwise equal",
+              flush=True)
     return 0
 
 

@@ -26,16 +26,14 @@ from __future__ import annotations
 import argparse
 import contextlib
 import importlib.util
-import statistics
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
 
-from bench_tracer import CASES  # run as a script, benchmarks/ is on sys.path
-from scatterlib.config import make_config
-from scatterlib.kernel_params import build_params
+# run as a script: benchmarks/ is on sys.path
+from bench_tracer import add_case_options, case_params, chosen_cases
+from paired import Disagree, best_median, ratios, run_paired, spread
 from scatterlib.rng import run_key
 
 
@@ -61,6 +59,7 @@ class OtherTree:
     def active(self):
         saved = sys.modules["scatterlib.kernel_params"]
         sys.modules["scatterlib.kernel_params"] = self.params
+
         try:
             yield
         finally:
@@ -75,7 +74,7 @@ def runner(backend, photons: int, batches: int):
     starts, counts = batch_layout(photons, batches)
     key = np.uint64(run_key(7, 0))
 
-    def run():
+    def run(_round=None):
         out = [(np.concatenate([t.ravel(), r.ravel()]), s.copy(), e)
                for t, r, s, e in backend.run(key, starts, counts)]
         return (sum(o[2] for o in out), np.concatenate([o[0] for o in out]),
@@ -93,11 +92,7 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("other", type=Path, help="root of the other tree")
     ap.add_argument("--backend", choices=("numba", "opencl"), default="numba")
-    ap.add_argument("--rounds", type=int, default=10)
-    ap.add_argument("--photons", type=float, default=4000,
-                    help="photons of the pencil alpha=0.99 case (others scaled as in "
-                         "bench_tracer)")
-    ap.add_argument("--cases", default="all", help="comma list of case numbers, or all")
+    add_case_options(ap, rounds=10, photons=4000)
     ap.add_argument("--rtol", type=float, default=0.0,
                     help="accept tallies and scalars that differ by this much relative "
                          "(default 0: bitwise)")
@@ -119,28 +114,19 @@ def main(argv=None) -> int:
         def make(module, par, ipar):
             return (module.OpenCLBackend if module is not None else OpenCLBackend)(par, ipar)
         batches = 4
-    chosen = range(len(CASES)) if args.cases == "all" else map(int, args.cases.split(","))
     print(f"# {args.backend}: this tree {Path(__file__).resolve().parent.parent} vs "
           f"{args.other.resolve()}; collisions per CPU-second (M), {args.rounds} rounds")
-    for ci in chosen:
-        scene, g, albedo, est, wt, factor = CASES[ci]
-        cfg = make_config(scene=scene, g=g, albedo=albedo, estimator=est, weighting=wt,
-                          photons=1000, seed=7)
-        par, ipar = build_params(cfg)
-        n = int(args.photons * factor)
+    for ci, case, n in chosen_cases(args):
+        scene, _, _, est, wt, _ = case
+        par, ipar = case_params(case)
         with other.active():
             run_other = runner(make(other.tracer, par, ipar), n, batches)
         run_this = runner(make(None, par, ipar), n, batches)
         run_other(), run_this()  # compile, warm up
-        rates: dict[str, list[float]] = {"other": [], "this": []}
         worst = 0.0
-        for r in range(args.rounds):
-            results = {}
-            order = [("other", run_other), ("this", run_this)]
-            for side, run in (order if r % 2 == 0 else order[::-1]):
-                c0 = time.process_time()
-                results[side] = run()
-                rates[side].append(results[side][0] / (time.process_time() - c0) / 1e6)
+
+        def check(r, results):
+            nonlocal worst
             (e1, t1, s1), (e2, t2, s2) = results["other"], results["this"]
             if args.rtol == 0.0:
                 same = e1 == e2 and t1.tobytes() == t2.tobytes() and s1.tobytes() == s2.tobytes()
@@ -148,17 +134,18 @@ def main(argv=None) -> int:
                 worst = max(worst, max_rel_diff(t1, t2), max_rel_diff(s1, s2))
                 same = e1 == e2 and worst <= args.rtol
             if not same:
-                print(f"ab_tracer: case {ci}: the two trees give different results"
-                      + (f" (relative difference {worst:.3g})" if args.rtol else ""),
-                      file=sys.stderr)
-                return 1
+                raise Disagree("the two trees give different results"
+                               + (f" (relative difference {worst:.3g})" if args.rtol else ""))
+        try:
+            rates, _ = run_paired({"other": run_other, "this": run_this}, args.rounds,
+                                  check=check)
+        except Disagree as exc:
+            print(f"ab_tracer: case {ci}: {exc}", file=sys.stderr)
+            return 1
         o, t = rates["other"], rates["this"]
-        ratios = [b / a for a, b in zip(o, t)]
         agree = "bitwise equal" if args.rtol == 0.0 else f"max rel diff {worst:.2g}"
-        print(f"{ci} {scene:6s} {est:12s} {wt:8s} other best {max(o):6.2f} median "
-              f"{statistics.median(o):6.2f} | this best {max(t):6.2f} median "
-              f"{statistics.median(t):6.2f} | this/other median paired "
-              f"{statistics.median(ratios):5.3f} [{min(ratios):.3f}, {max(ratios):.3f}], "
+        print(f"{ci} {scene:6s} {est:12s} {wt:8s} other {best_median(o)} | this "
+              f"{best_median(t)} | this/other median paired {spread(ratios(o, t), width=5)}, "
               f"ratio of bests {max(t) / max(o):5.3f}; {agree}", flush=True)
     return 0
 

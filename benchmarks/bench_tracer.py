@@ -19,6 +19,7 @@ import time
 
 from scatterlib.config import apply_assignment, make_config, parse_assignment
 from scatterlib.errors import ScatterlibError
+from scatterlib.kernel_params import build_params
 from scatterlib.simulate import run_simulation
 
 CASES = [  # (scene, g, albedo, estimator, weighting, photon factor)
@@ -28,6 +29,31 @@ CASES = [  # (scene, g, albedo, estimator, weighting, photon factor)
     ("point", 0.0, 0.9, "collision", "implicit", 10.0),
     ("point", 0.0, 0.9, "track-length", "implicit", 10.0),
 ]
+
+
+def add_case_options(ap: argparse.ArgumentParser, rounds: int, photons: float) -> None:
+    """The options of the paired A/B scripts (benchmarks/ab_*.py) that pick the CASES:
+    --rounds, --photons (of the first case, the others scaled by their factor), --cases."""
+    ap.add_argument("--rounds", type=int, default=rounds)
+    ap.add_argument("--photons", type=float, default=photons,
+                    help="photons of the pencil alpha=0.99 case (others scaled as in "
+                         "bench_tracer)")
+    ap.add_argument("--cases", default="all", help="comma list of case numbers, or all")
+
+
+def chosen_cases(args):
+    """(number, case, photons) of each case that ``args.cases`` ("all" or a comma list of
+    numbers) picks, the photons ``args.photons`` times the case's factor."""
+    chosen = range(len(CASES)) if args.cases == "all" else map(int, args.cases.split(","))
+    for ci in chosen:
+        yield ci, CASES[ci], int(args.photons * CASES[ci][5])
+
+
+def case_params(case):
+    """(par, ipar) kernel parameters of one of the CASES (seed 7)."""
+    scene, g, albedo, est, wt, _ = case
+    return build_params(make_config(scene=scene, g=g, albedo=albedo, estimator=est,
+                                    weighting=wt, photons=1000, seed=7))
 
 
 def rate(backend, scene, g, albedo, estimator, weighting, photons, threads, repeat,

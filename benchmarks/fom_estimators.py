@@ -19,12 +19,13 @@ sooner. The first line names the scatterlib tree measured (PYTHONPATH selects an
 from __future__ import annotations
 
 import argparse
-import statistics
 import sys
 import time
 
 import numpy as np
 
+# run as a script: benchmarks/ is on sys.path
+from paired import ratios, run_paired, spread
 from scatterlib.config import make_config
 from scatterlib.simulate import run_simulation
 from scatterlib.studies.convergence import relative_errors
@@ -43,6 +44,13 @@ def one_run(backend, estimator, photons, seed, g, albedo, threads):
     dev, err = relative_errors(res)
     return (float(np.sqrt(np.mean(dev ** 2))), float(np.sqrt(np.mean(err ** 2))), cpu,
             float(res.attrs["trace_seconds"]))
+
+
+def fom(res, _cpu_s, _wall_s) -> tuple[float, float]:
+    """(FOM with the CPU time, with the trace time) of a ``one_run`` result: the times it
+    measured itself (the simulation only), not the caller's."""
+    _, err, cpu, wall = res
+    return 1.0 / (err ** 2 * cpu), 1.0 / (err ** 2 * wall)
 
 
 def main(argv=None) -> int:
@@ -65,25 +73,21 @@ def main(argv=None) -> int:
     for backend in args.backends.split(","):
         one_run(backend, "collision", 1000, 99, args.g, args.albedo, args.threads)  # warm up
         one_run(backend, "track-length", 1000, 99, args.g, args.albedo, args.threads)
-        fom = {e: {"cpu": [], "wall": []} for e in ESTIMATORS}
-        for seed in range(1, args.repeat + 1):
-            order = ESTIMATORS if seed % 2 else ESTIMATORS[::-1]
-            for est in order:
-                dev, err, cpu, wall = one_run(backend, est, photons, seed, args.g,
-                                              args.albedo, args.threads)
-                fom[est]["cpu"].append(1.0 / (err ** 2 * cpu))
-                fom[est]["wall"].append(1.0 / (err ** 2 * wall))
-                print(f"{backend:7s} {est:12s} {seed:4d} {dev:9.2e} {err:9.2e} {cpu:7.2f} "
-                      f"{wall:7.2f} {fom[est]['cpu'][-1]:9.3g} {fom[est]['wall'][-1]:9.3g}",
-                      flush=True)
-        for clock in ("cpu", "wall"):
-            c, t = fom["collision"][clock], fom["track-length"][clock]
-            ratios = [b / a for a, b in zip(c, t)]
-            print(f"# {backend} FOM ({clock}): collision median {statistics.median(c):.3g} "
-                  f"[{min(c):.3g}, {max(c):.3g}], track-length median "
-                  f"{statistics.median(t):.3g} [{min(t):.3g}, {max(t):.3g}]; track/collision "
-                  f"median paired {statistics.median(ratios):.2f} "
-                  f"[{min(ratios):.2f}, {max(ratios):.2f}]", flush=True)
+        runs = {est: (lambda r, est=est: one_run(backend, est, photons, r + 1, args.g,
+                                                 args.albedo, args.threads))
+                for est in ESTIMATORS}
+
+        def show(r, est, res, fom_cpu, fom_wall):
+            dev, err, cpu, wall = res
+            print(f"{backend:7s} {est:12s} {r + 1:4d} {dev:9.2e} {err:9.2e} {cpu:7.2f} "
+                  f"{wall:7.2f} {fom_cpu:9.3g} {fom_wall:9.3g}", flush=True)
+
+        cpu_fom, wall_fom = run_paired(runs, args.repeat, rate=fom, each=show)
+        for clock, f in (("cpu", cpu_fom), ("wall", wall_fom)):
+            c, t = f["collision"], f["track-length"]
+            print(f"# {backend} FOM ({clock}): collision median {spread(c, '.3g')}, "
+                  f"track-length median {spread(t, '.3g')}; track/collision "
+                  f"median paired {spread(ratios(c, t), '.2f')}", flush=True)
     return 0
 
 
