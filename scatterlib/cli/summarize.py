@@ -30,7 +30,6 @@ The command only gathers numbers the other commands computed; it fits nothing.
 
 from __future__ import annotations
 
-import csv
 import os
 import shutil
 import sys
@@ -38,6 +37,7 @@ import tempfile
 
 import numpy as np
 
+from scatterlib import csvfile
 from scatterlib.errors import ScatterlibError
 from scatterlib.plotting import pyplot, save_figure
 
@@ -113,14 +113,6 @@ def _tables() -> tuple[str, str, str]:
     return VALIDATION_TABLE, SHARE_TABLE, DOMINANCE_TABLE
 
 
-def _read_table(path: str, header):
-    with open(path, newline="") as fh:
-        reader = csv.DictReader(line for line in fh if not line.startswith("#"))
-        if header is not None and list(reader.fieldnames or []) != header:
-            raise ScatterlibError(f"{path}: columns differ from the other tables of its kind")
-        return list(reader.fieldnames or []), list(reader)
-
-
 def read_tables(items: list[str]) -> dict[str, tuple[list[str], list[dict]]]:
     """(header, rows) of each table kind (:func:`_tables`), gathered from every item: a
     directory (each kind it holds) or a file named after its kind (any other name counts as a
@@ -138,7 +130,7 @@ def read_tables(items: list[str]) -> dict[str, tuple[list[str], list[dict]]]:
             paths = [(base if base in tables else VALIDATION_TABLE, item)]
         for name, path in paths:
             header, rows = found[name]
-            header, more = _read_table(path, header)
+            header, more = csvfile.read(path, header)
             found[name] = (header, rows + more)
     return {name: (header or [], rows) for name, (header, rows) in found.items()}
 
@@ -146,16 +138,6 @@ def read_tables(items: list[str]) -> dict[str, tuple[list[str], list[dict]]]:
 def read_validation(items: list[str]) -> tuple[list[str], list[dict]]:
     """Rows of every validation_table.csv given (files, or directories holding one)."""
     return read_tables(items)[VALIDATION_TABLE]
-
-
-def _write_csv(path, columns, rows, comment=None):
-    with open(path, "w", newline="") as fh:
-        if comment:
-            fh.write(f"# {comment}\n")
-        w = csv.DictWriter(fh, fieldnames=list(columns), extrasaction="ignore")
-        w.writeheader()
-        for row in rows:
-            w.writerow({k: (f"{v:.6g}" if isinstance(v, float) else v) for k, v in row.items()})
 
 
 def _lobe_dataset(rows):
@@ -423,7 +405,7 @@ def run(args) -> int:
     try:
         if lobe:
             lobe.sort(key=lambda r: (r["light"], r["g"], r["albedo"], r["variant"], r["region"]))
-            _write_csv(os.path.join(tmp, "lobe_models.csv"), LOBE_COLUMNS, lobe,
+            csvfile.write(os.path.join(tmp, "lobe_models.csv"), LOBE_COLUMNS, lobe,
                        comment="Per fitted light and pencil point: bins where both lobe models were fitted, "
                                "fraction where DE has the lower reduced chi^2 than SG, median "
                                f"reduced chi^2 of each; region near: sqrt(rho^2+z^2) < {_near_radius():g} mfp.")
@@ -433,7 +415,7 @@ def run(args) -> int:
             fig_chi2(ds, tmp)
             _say(args, f"lobe models: {len(args.fits)} fit files")
         if val:
-            _write_csv(os.path.join(tmp, "validation.csv"), header, val,
+            csvfile.write(os.path.join(tmp, "validation.csv"), header, val,
                        comment="All validation tables of the sweep (scatterlib validate), one row "
                                "per (g, albedo, model).")
             fig_validation(val, tmp)
@@ -441,14 +423,14 @@ def run(args) -> int:
         if share_rows:
             key = lambda r: (float(r["g"]), float(r["albedo"]))  # noqa: E731
             share_rows.sort(key=key)  # stable: region and order stay in the validation's order
-            _write_csv(os.path.join(tmp, order_tables.SHARE_TABLE), share_header, share_rows,
+            csvfile.write(os.path.join(tmp, order_tables.SHARE_TABLE), share_header, share_rows,
                        comment=order_tables.SHARE_DESCRIPTION)
             fig_order_shares(share_rows, tmp)
             n = len({key(r) for r in share_rows})
             _say(args, f"order shares: {n} pencil points")
         if dominance_rows:
             dominance_rows.sort(key=lambda r: (float(r["g"]), float(r["albedo"])))
-            _write_csv(os.path.join(tmp, order_tables.DOMINANCE_TABLE), dominance_header,
+            csvfile.write(os.path.join(tmp, order_tables.DOMINANCE_TABLE), dominance_header,
                        dominance_rows, comment=order_tables.DOMINANCE_DESCRIPTION)
             fig_single_dominance(dominance_rows, tmp)
         os.chmod(tmp, 0o755)

@@ -50,6 +50,7 @@ def run(args) -> int:
         single_dominance_rows,
         write_table,
     )
+    from scatterlib import csvfile
     from scatterlib.validate import shares
 
     results = []
@@ -107,7 +108,7 @@ def run(args) -> int:
                 (shares.SHARE_TABLE, shares.SHARE_COLUMNS, share_rows, shares.SHARE_DESCRIPTION),
                 (shares.DOMINANCE_TABLE, shares.DOMINANCE_COLUMNS, dominance_rows,
                  shares.DOMINANCE_DESCRIPTION)):
-            shares.write_rows(out / name, columns, table, text)
+            csvfile.write(out / name, columns, table, text)
             written.append(str(out / name))
         for r in share_rows:
             if r["region"] == "near" and r["order"] == 1:

@@ -28,11 +28,10 @@ sd(s) ~ sd(I_k - s I)/I <= (sd(I_k) + s sd(I))/I (first order).
 
 from __future__ import annotations
 
-import csv
-
 import numpy as np
 
 from scatterlib.errors import ScatterlibError
+from scatterlib.grid import cylinder_volumes
 
 SHARE_TABLE = "order_shares.csv"  # per-point tables of `scatterlib validate`, gathered by summarize
 DOMINANCE_TABLE = "single_dominance.csv"
@@ -122,21 +121,14 @@ def order_shares(result) -> tuple[list[str], np.ndarray]:
     return p["labels"], shares
 
 
-def _edges(result, name):
-    return np.asarray(result.axes[name].edges, float)
-
-
 def bin_volumes(result) -> np.ndarray:
     """Volumes pi (rho_hi^2 - rho_lo^2)(z_hi - z_lo) of the pencil grid's bins, [rho, z]."""
-    re, ze = _edges(result, "rho"), _edges(result, "z")
-    return np.pi * np.diff(re ** 2)[:, None] * np.diff(ze)[None, :]
+    return cylinder_volumes(result.axes["rho"].edges, result.axes["z"].edges)
 
 
 def region_masks(result) -> dict[str, np.ndarray]:
     """Boolean [rho, z] masks of :data:`REGIONS` (bins chosen by their centres)."""
-    re, ze = _edges(result, "rho"), _edges(result, "z")
-    rc, zc = 0.5 * (re[1:] + re[:-1]), 0.5 * (ze[1:] + ze[:-1])
-    rho, z = np.meshgrid(rc, zc, indexing="ij")
+    rho, z = np.meshgrid(result.axes["rho"].centres, result.axes["z"].centres, indexing="ij")
     axis = np.zeros(rho.shape, bool)
     axis[0] = True
     return {"near": np.hypot(rho, z) < NEAR_RADIUS, "axis": axis, "grid": np.ones(rho.shape, bool)}
@@ -221,8 +213,8 @@ def single_dominance_rows(result, file: str = "") -> list[dict]:
     if "fluence_single" not in t:
         raise ScatterlibError("the file has no scattering-order tallies (setting orders)")
     g, a = float(result.attrs["g"]), float(result.attrs["albedo"])
-    re, ze = _edges(result, "rho"), _edges(result, "z")
-    rc, zc = 0.5 * (re[1:] + re[:-1]), 0.5 * (ze[1:] + ze[:-1])
+    re, ze = result.axes["rho"].edges, result.axes["z"].edges
+    rc, zc = result.axes["rho"].centres, result.axes["z"].centres
     s, s_err = _values(t, "fluence_single")
     m, m_err = _values(t, "fluence_multiple")
     with np.errstate(divide="ignore", invalid="ignore"):
@@ -241,13 +233,3 @@ def single_dominance_rows(result, file: str = "") -> list[dict]:
                      "status": status, "resolved": int(resolved), "first_centre": float(x[0]),
                      "last_centre": float(x[-1]), "file": file})
     return rows
-
-
-def write_rows(path, columns, rows, description) -> None:
-    """A CSV with a one-line ``#`` description, then the header and the rows (floats %.6g)."""
-    with open(path, "w", newline="") as fh:
-        fh.write(f"# {description}\n")
-        w = csv.DictWriter(fh, fieldnames=list(columns), extrasaction="ignore")
-        w.writeheader()
-        for r in rows:
-            w.writerow({k: (f"{r[k]:.6g}" if isinstance(r[k], float) else r[k]) for k in columns})

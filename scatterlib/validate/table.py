@@ -2,9 +2,9 @@
 
 from __future__ import annotations
 
-import csv
-
 import numpy as np
+
+from scatterlib import csvfile
 
 COLUMNS = ["g", "albedo", "model", "max_abs_rel_err_near", "rms_rel_err_near",
            "max_abs_rel_err_far", "rms_rel_err_far", "chi2", "dof", "chi2_per_dof",
@@ -18,12 +18,7 @@ DESCRIPTION = (
 
 def write_table(rows: list[dict], csv_path, h5_path) -> None:
     rows = sorted(rows, key=lambda r: (r["g"], r["albedo"], r["model"]))
-    with open(csv_path, "w", newline="") as fh:
-        fh.write(f"# {DESCRIPTION}\n")
-        w = csv.DictWriter(fh, fieldnames=COLUMNS, extrasaction="ignore")
-        w.writeheader()
-        for r in rows:
-            w.writerow({k: (f"{r[k]:.6g}" if isinstance(r[k], float) else r[k]) for k in COLUMNS})
+    csvfile.write(csv_path, COLUMNS, rows, DESCRIPTION)
     import h5py
 
     with h5py.File(h5_path, "w") as f:
