@@ -76,6 +76,7 @@ OPENCL_ONLY: dict[str, str] = {
     "transport": "kernel: each work-item traces photons i, i + G, ...",
     "score_flights": "kernel (tests): the track-length estimator of given flights",
     "sum_copies": "kernel (private tallies): add the work-items' copies of the tally into the first",
+    "fold_bin": "add one bin's fixed-point launch sum to the batch's float64 sum",
     "fold": "kernel: add a launch's fixed-point sums to the batch's float64 sums",
     "fold_orders": "kernel: fold a total's bins with their order bins, the total their integer sum",
     "reduce_photons": "kernel: per-photon records to scalar sums in photon order; overflow flag",

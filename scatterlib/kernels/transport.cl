@@ -808,15 +808,21 @@ __kernel void sum_copies(__global long *fixed_tally, long n_copies, long copy_st
     fixed_tally[j] = sum;
 }
 
+/* Add a launch's fixed-point sum of bin j to the batch's float64 sum (first launch of a
+ * batch: set it). */
+inline void fold_bin(__global double *batch_tally, size_t j, long sum, int first_launch)
+{
+    double v = (double)sum * (1.0 / FIXED_SCALE);
+    batch_tally[j] = first_launch ? v : batch_tally[j] + v;
+}
+
 /* After each launch, work-item j for bin j (the host launches it over the bins that fold
- * alone: all of them with the order tallies off): add the launch's fixed-point sum of the
- * bin to the batch's float64 sum (first launch of a batch: set it) and clear it for the
- * next launch. */
+ * alone: all of them with the order tallies off): fold_bin, and clear the bin for the next
+ * launch. */
 __kernel void fold(__global long *fixed_tally, __global double *batch_tally, int first_launch)
 {
     size_t j = get_global_id(0);
-    double v = (double)fixed_tally[j] * (1.0 / FIXED_SCALE);
-    batch_tally[j] = first_launch ? v : batch_tally[j] + v;
+    fold_bin(batch_tally, j, fixed_tally[j], first_launch);
     fixed_tally[j] = 0;
 }
 
@@ -829,13 +835,9 @@ __kernel void fold_orders(__global long *fixed_tally, __global double *batch_tal
     size_t j = get_global_id(0);
     long single = fixed_tally[j + o1];
     long multiple = fixed_tally[j + o2];
-    long total = fixed_tally[j] + single + multiple;
-    double v0 = (double)total * (1.0 / FIXED_SCALE);
-    double v1 = (double)single * (1.0 / FIXED_SCALE);
-    double v2 = (double)multiple * (1.0 / FIXED_SCALE);
-    batch_tally[j] = first_launch ? v0 : batch_tally[j] + v0;
-    batch_tally[j + o1] = first_launch ? v1 : batch_tally[j + o1] + v1;
-    batch_tally[j + o2] = first_launch ? v2 : batch_tally[j + o2] + v2;
+    fold_bin(batch_tally, j, fixed_tally[j] + single + multiple, first_launch);
+    fold_bin(batch_tally, j + o1, single, first_launch);
+    fold_bin(batch_tally, j + o2, multiple, first_launch);
     fixed_tally[j] = 0;
     fixed_tally[j + o1] = 0;
     fixed_tally[j + o2] = 0;
