@@ -406,9 +406,9 @@ def run(args) -> int:
         if lobe:
             lobe.sort(key=lambda r: (r["light"], r["g"], r["albedo"], r["variant"], r["region"]))
             csvfile.write(os.path.join(tmp, "lobe_models.csv"), LOBE_COLUMNS, lobe,
-                       comment="Per fitted light and pencil point: bins where both lobe models were fitted, "
-                               "fraction where DE has the lower reduced chi^2 than SG, median "
-                               f"reduced chi^2 of each; region near: sqrt(rho^2+z^2) < {_near_radius():g} mfp.")
+                         comment="Per fitted light and pencil point: bins where both lobe models were fitted, "
+                                 "fraction where DE has the lower reduced chi^2 than SG, median "
+                                 f"reduced chi^2 of each; region near: sqrt(rho^2+z^2) < {_near_radius():g} mfp.")
             ds = _lobe_dataset(lobe)
             ds.to_netcdf(os.path.join(tmp, "lobe_models.h5"), engine="h5netcdf")
             fig_wins(ds, tmp)
@@ -416,22 +416,22 @@ def run(args) -> int:
             _say(args, f"lobe models: {len(args.fits)} fit files")
         if val:
             csvfile.write(os.path.join(tmp, "validation.csv"), header, val,
-                       comment="All validation tables of the sweep (scatterlib validate), one row "
-                               "per (g, albedo, model).")
+                         comment="All validation tables of the sweep (scatterlib validate), one row "
+                                 "per (g, albedo, model).")
             fig_validation(val, tmp)
             _say(args, f"validation: {len(val)} rows")
         if share_rows:
             key = lambda r: (float(r["g"]), float(r["albedo"]))  # noqa: E731
             share_rows.sort(key=key)  # stable: region and order stay in the validation's order
             csvfile.write(os.path.join(tmp, order_tables.SHARE_TABLE), share_header, share_rows,
-                       comment=order_tables.SHARE_DESCRIPTION)
+                         comment=order_tables.SHARE_DESCRIPTION)
             fig_order_shares(share_rows, tmp)
             n = len({key(r) for r in share_rows})
             _say(args, f"order shares: {n} pencil points")
         if dominance_rows:
             dominance_rows.sort(key=lambda r: (float(r["g"]), float(r["albedo"])))
             csvfile.write(os.path.join(tmp, order_tables.DOMINANCE_TABLE), dominance_header,
-                       dominance_rows, comment=order_tables.DOMINANCE_DESCRIPTION)
+                         dominance_rows, comment=order_tables.DOMINANCE_DESCRIPTION)
             fig_single_dominance(dominance_rows, tmp)
         os.chmod(tmp, 0o755)
         if os.path.isdir(final):
