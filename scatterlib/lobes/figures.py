@@ -378,7 +378,9 @@ def fig_mcmc(ctx, outdir, paths, variant="fixed"):
             pos = h[np.isfinite(h) & (h > 0)]
             hn = None
             if pos.size:  # log scale over a wide range, linear over a narrow one
-                lo, hi = pos.min(), max(pos.max(), pos.min() * 1.0001)
+                lo, hi = pos.min(), pos.max()
+                if hi < 1.02 * lo:  # one bin, or all alike: +-10 % around them, not a sliver
+                    lo, hi = 0.9 * lo, 1.1 * hi
                 hn = LogNorm(lo, hi) if hi > 3 * lo else plt.Normalize(lo, hi)
             _mcmc_points(axes[2 * r, c], ctx, ran, half, "MCMC half-width", "magma", hn, bad)
             axes[2 * r, c].set_title(f"{model.upper()} {name}: (p84 - p16)/2", fontsize=9)
@@ -390,7 +392,7 @@ def fig_mcmc(ctx, outdir, paths, variant="fixed"):
                          LogNorm(1.0 / lim, lim), bad)
             axes[2 * r + 1, c].set_title(f"{model.upper()} {name}: MCMC half-width / LSQ error", fontsize=9)
         nb, nbad = int(ran.sum()), int((ran & bad).sum())
-        axes[2 * r, 0].text(0.02, 0.98, f"{nb} bins, {nbad} not converged (x)", transform=axes[2 * r, 0].transAxes,
+        axes[2 * r, 0].text(0.02, 0.98, f"{nb} bin{'s' if nb != 1 else ''}, {nbad} not converged (x)", transform=axes[2 * r, 0].transAxes,
                             va="top", fontsize=8)
     fig.suptitle(f"MCMC uncertainties ({variant} axis) at the bins where emcee ran (others blank); "
                  "ratio colour scale centred on 1", fontsize=10)
