@@ -12,6 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from . import kernels
 from . import models as M
 from .data import AngularGrid
 
@@ -84,12 +85,18 @@ class Geometry:
         omega, w = grid.omega_sub, grid.w_sub
         if mask is not None:
             omega, w = omega[mask], w[mask]
-        self.omega = omega  # (J, K, 3)
-        self.w = w  # (J, K)
+        self.omega = np.ascontiguousarray(omega, dtype=float)  # (J, K, 3)
+        self.w = np.ascontiguousarray(w, dtype=float)  # (J, K)
         self.theta_p = theta_p
         if theta_p is not None:
-            self.t = M.one_minus_cos(omega, theta_p)
+            self.t = M.one_minus_cos(self.omega, theta_p)
             self.s = np.sqrt(self.t)
+        else:
+            self.t = self.s = np.zeros((1, 1))  # the kernels' unused fixed-axis arrays
+
+    def kernel_args(self):
+        """(omega, w, t, s) for :mod:`scatterlib.lobes.kernels`."""
+        return self.omega, self.w, self.t, self.s
 
     def axis_terms(self, spec: ModelSpec, X):
         """t, s (W, J, K) and, for the free variant, dt/dtheta_p."""
@@ -144,6 +151,20 @@ def predict(spec: ModelSpec, X, geom: Geometry, jac: bool = False):
     m = wl.sum(axis=-1)
     J = np.stack([np.sum(wl * gi, axis=-1) for gi in g], axis=-1)
     return m, J
+
+
+def predict_one(spec: ModelSpec, x, geom: Geometry, jac: bool = False):
+    """:func:`predict` of one parameter vector by the fused numba kernel
+    (:func:`scatterlib.lobes.kernels.predict_bins`, tested against :func:`predict`): m (J,) and,
+    with jac, dm/dx (J, P). The least squares' forward model (about 20x faster than numpy)."""
+    if spec.variant == "fixed" and geom.theta_p is None:
+        raise ValueError("the fixed variant needs a Geometry with theta_p")
+    x = np.ascontiguousarray(x, dtype=float)
+    nj = geom.w.shape[0]
+    m = np.empty(nj)
+    J = np.empty((nj, x.size)) if jac else np.empty((1, x.size))
+    kernels.predict_bins(spec.model == "de", spec.variant == "free", jac, x, *geom.kernel_args(), m, J)
+    return (m, J) if jac else m
 
 
 def predict_centres(spec: ModelSpec, x, omega, scale: float = 1.0, theta_p: float | None = None):

@@ -30,6 +30,7 @@ RESIDUAL_SPACES = ("linear", "log")
 WEIGHTS = ("model", "data")  # model-based variances (IRLS) or the file's own errors
 IRLS_TOL = 0.01  # re-weighting stops when no parameter moves by more than this many errors
 IRLS_MAX_ITER = 10
+IRLS_GROWTH = 3.0  # a re-weighting step over 3x the one before: not contracting (no fixed point)
 COND_MAX = 1e10  # singular-value ratio beyond which a fit is flagged DEGENERATE
 
 
@@ -101,34 +102,41 @@ def covariance_from_jacobian(J):
 def chi2_linear(spec, x, data: LobeData, geom: F.Geometry):
     """Full (unfolded) linear weighted chi^2 of parameters x, and the weighted Jacobian."""
     d, sig = data.d[data.used], data.sigma[data.used]
-    m, J = F.predict(spec, x[None], geom, jac=True)
-    r = (m[0] - d) / sig
-    return float(r @ r) + data.chi2_const, J[0] / sig[:, None]
+    m, J = F.predict_one(spec, x, geom, jac=True)
+    r = (m - d) / sig
+    return float(r @ r) + data.chi2_const, J / sig[:, None]
 
 
 def _solve(spec, data: LobeData, geom: F.Geometry, x0, residuals: str, max_nfev: int, wlog=None):
     """One ``least_squares`` run with the weights of ``data``: (x, nfev, failed)."""
     d, sig = data.d[data.used], data.sigma[data.used]
     lo, hi = spec.bounds
+    last = [None, None, None]  # x, m, dm/dx: trf asks for the Jacobian at the x it just evaluated
+
+    def model(x):
+        if last[0] is None or not np.array_equal(x, last[0]):
+            last[1], last[2] = F.predict_one(spec, x, geom, jac=True)
+            last[0] = np.array(x, float)
+        return last[1], last[2]
+
     if residuals == "log":
         pos = d > 0
         logd = np.log(np.where(pos, d, 1.0))
         wlog = np.where(pos, d / sig if wlog is None else wlog, 0.0)
 
         def fun(x):
-            m = F.predict(spec, x[None], geom)[0]
-            return (np.log(np.maximum(m, 1e-300)) - logd) * wlog
+            return (np.log(np.maximum(model(x)[0], 1e-300)) - logd) * wlog
 
         def jac(x):
-            m, J = F.predict(spec, x[None], geom, jac=True)
-            return J[0] / np.maximum(m[0], 1e-300)[:, None] * wlog[:, None]
+            m, J = model(x)
+            return J / np.maximum(m, 1e-300)[:, None] * wlog[:, None]
     else:
 
         def fun(x):
-            return (F.predict(spec, x[None], geom)[0] - d) / sig
+            return (model(x)[0] - d) / sig
 
         def jac(x):
-            return F.predict(spec, x[None], geom, jac=True)[1][0] / sig[:, None]
+            return model(x)[1] / sig[:, None]
 
     try:
         with np.errstate(over="ignore", under="ignore", invalid="ignore"):
@@ -150,7 +158,7 @@ def model_weighted(spec, x, data: LobeData, grid: AngularGrid, theta_p=None) -> 
     (:mod:`scatterlib.lobes.variance`: the law fitted to the file's variances against m(x))."""
     geom = F.Geometry(grid, theta_p if spec.variant == "fixed" else None)
     with np.errstate(over="ignore", under="ignore", invalid="ignore"):
-        m = grid.unfold(F.predict(spec, np.asarray(x, float)[None], geom)[0])
+        m = grid.unfold(F.predict_one(spec, x, geom))
     m = np.where(np.isfinite(m), m, 0.0)
     law = fit_variance_model(m, data.err, grid.solid_angle, data.use, data.count_weight)
     return reweight(data, grid, law(m, grid.solid_angle))
@@ -172,7 +180,9 @@ def fit(
     model-based variances of :mod:`scatterlib.lobes.variance`, starting from a
     fit with the file's errors and re-weighting at the current parameters until no
     parameter moves by more than ``IRLS_TOL`` of its error (at most ``IRLS_MAX_ITER``
-    re-weightings; flag ``lsq_failed`` if that is not enough). ``weights="data"``: the
+    re-weightings). Where the iteration reaches no fixed point (a two-cycle, a step over
+    ``IRLS_GROWTH`` times the one before, or ``IRLS_MAX_ITER`` re-weightings) the one-step estimate is kept and
+    flagged ``one_step_weights``. ``weights="data"``: the
     file's own errors (Neyman's chi^2; biased for sharp lobes, docs/lobes.md). Data with
     known errors (:func:`scatterlib.lobes.data.fold_known_sigma`) keep them either way.
     The returned ``FitResult.data`` holds the weights of the result (what MCMC samples).
@@ -191,13 +201,13 @@ def fit(
     x, nfev, failed = _solve(spec, data, geom, x0, residuals, max_nfev)
     iterations = 0
     if weights == "model" and not data.sigma_known and not failed:
-        settled, one_step, x_before = False, None, None
+        settled, one_step, x_before, step_before = False, None, None, np.inf
         for iterations in range(1, IRLS_MAX_ITER + 1):
             # re-weight at x; x_new is the optimum under those weights
             wdata = model_weighted(spec, x, data, grid, tp_fixed)
             wlog = None
             if residuals == "log":
-                wlog = F.predict(spec, x[None], geom)[0] / wdata.sigma[wdata.used]
+                wlog = F.predict_one(spec, x, geom) / wdata.sigma[wdata.used]
             x_new, n, failed = _solve(spec, wdata, geom, x, residuals, max_nfev, wlog)
             nfev += n
             if failed:
@@ -208,12 +218,16 @@ def fit(
             with np.errstate(over="ignore", under="ignore", invalid="ignore"):
                 _, Jw = chi2_linear(spec, x_new, wdata, geom)
             err = np.sqrt(np.clip(np.diag(covariance_from_jacobian(np.nan_to_num(Jw))[0]), 0, None))
-            settled = bool(np.all(np.abs(x_new - x) <= IRLS_TOL * err))
+            step = float(np.max(np.abs(x_new - x) / np.where(err > 0, err, np.inf)))
+            settled = step <= IRLS_TOL
             # a two-cycle: back (within a tenth of the jump) to where it was two re-weightings ago
             cycle = x_before is not None and bool(
                 np.linalg.norm(x_new - x_before) < 0.1 * np.linalg.norm(x_new - x))
-            x_before, x = x, x_new
-            if settled or cycle:
+            # not a contraction: the re-weighting moved x (in errors) several times further than the
+            # one before, so it is not approaching a fixed point (a converging one shrinks)
+            growing = step >= IRLS_GROWTH * step_before
+            x_before, x, step_before = x, x_new, step
+            if settled or cycle or growing:
                 break
         if settled or one_step is None:
             data = model_weighted(spec, x, data, grid, tp_fixed)
@@ -272,7 +286,7 @@ def report_chi2(spec, x, data: LobeData, grid: AngularGrid, theta_p=None):
     """
     geom = F.Geometry(grid, theta_p if spec.variant == "fixed" else None)
     with np.errstate(over="ignore", under="ignore", invalid="ignore"):
-        m = grid.unfold(F.predict(spec, np.asarray(x, float)[None], geom)[0])
+        m = grid.unfold(F.predict_one(spec, x, geom))
         has = data.err > 0
         sig = data.err if data.model_sigma is None else data.model_sigma
         r = np.where(has, (m - data.L) / np.where(has, sig, 1.0), 0.0)

@@ -129,6 +129,29 @@ def test_numba_kernel_matches_numpy(spec):
     kernels.warm_up()
 
 
+@pytest.mark.parametrize("spec", SPECS, ids=lambda s: s.key)
+def test_least_squares_kernel_matches_numpy(spec):
+    """forward.predict_one (the fused numba kernel of the least squares) == forward.predict
+    (numpy), values and Jacobian, at random parameters including gamma in the kernel's series
+    range (|gamma| < 1e-3) and a lobe pointing backwards."""
+    grid = D.AngularGrid.uniform(12, 12, 3)
+    rng = np.random.default_rng(5)
+    base = np.array(XS[spec.model] + ([0.4] if spec.variant == "free" else []))
+    geom = F.Geometry(grid, 0.4 if spec.variant == "fixed" else None)
+    trials = [base + 0.3 * rng.standard_normal(base.size) for _ in range(5)]
+    if spec.model == "de":
+        trials += [np.r_[base[:2], g, base[3:]] for g in (0.0, 4e-4, -2e-3, -3.0)]
+    if spec.variant == "free":
+        trials.append(np.r_[base[:-1], 3.0])
+    for x in trials:
+        m_ref, J_ref = F.predict(spec, x[None], geom, jac=True)
+        m, J = F.predict_one(spec, x, geom, jac=True)
+        np.testing.assert_allclose(m, m_ref[0], rtol=1e-11, atol=1e-300)
+        np.testing.assert_allclose(F.predict_one(spec, x, geom), m, rtol=0, atol=0)
+        scale = np.max(np.abs(J_ref[0]), axis=0)
+        np.testing.assert_allclose(J, J_ref[0], rtol=1e-7, atol=1e-9 * np.max(scale))
+
+
 def test_folding_is_exact():
     """chi^2 on the folded half + constant == chi^2 on the full sphere, for any symmetric model."""
     grid = D.AngularGrid.uniform(10, 12, 2)
