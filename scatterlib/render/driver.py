@@ -129,6 +129,10 @@ def warm_kernels(scene: Scene) -> None:
     with deferred_signals():
         for m in methods:
             _Pass(scene, m, 0).warm()
+        if scene.integrator.type == "model":
+            from scatterlib.render.integrators.model import warm
+
+            warm(pack(scene))
 
 
 def render(scene: Scene, spp: int | None = None, time: float | None = None, threads: int = 0,
@@ -161,6 +165,8 @@ def render(scene: Scene, spp: int | None = None, time: float | None = None, thre
     if threads < 0:
         raise ScatterlibError(f"threads must be >= 0, got {threads}")
     numba.set_num_threads(threads or numba.config.NUMBA_NUM_THREADS)
+    if scene.integrator.type == "model":
+        return _render_model(scene, progress)
     methods = [m for m in ("path", "light") if m in set(scene.assignment.values())]
     passes = [_Pass(scene, m, seed) for m in methods]
     with deferred_signals():
@@ -233,3 +239,36 @@ def render(scene: Scene, spp: int | None = None, time: float | None = None, thre
         print(f"render: warning: {attrs['nonfinite_paths']} non-finite and "
               f"{attrs['truncated_paths']} truncated paths were dropped", file=sys.stderr)
     return Image(image.reshape(H, W, 3), err.reshape(H, W, 3), attrs)
+
+
+def _render_model(scene: Scene, progress: bool) -> Image:
+    """The model integrator's image (deterministic: ``image_err`` is zero, spp and seed
+    do not apply)."""
+    import numba
+
+    from scatterlib.render.integrators.model import render_model, warm
+
+    pk = pack(scene)
+    with deferred_signals():
+        warm(pk)
+    W, H = scene.camera.resolution
+    say = (lambda msg: print(msg, file=sys.stderr, flush=True)) if progress else None
+    t0 = _time.perf_counter()
+    img = render_model(scene, pk, progress=say)
+    seconds = _time.perf_counter() - t0
+    n_rays = W * H * scene.integrator.samples ** 2
+    attrs = {
+        "scene": scene.to_json(), "scene_file": scene.path, "spp": scene.integrator.samples ** 2,
+        "seed": 0, "batches": 0, "seconds": seconds, "paths": 0,
+        "paths_per_second": 0.0, "samples_per_second": n_rays / seconds,
+        "scattering_events": 0, "ray_segments": n_rays, "nonfinite_paths": 0,
+        "truncated_paths": 0,
+        "integrators": json.dumps({str(k): v for k, v in sorted(scene.assignment.items())}),
+        "time_limit": 0.0, "threads": int(numba.get_num_threads()),
+        "software_version": __version__,
+        "created": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
+    }
+    if not np.all(np.isfinite(img)):
+        raise ScatterlibError("the model integrator gave non-finite pixels (a camera ray "
+                              "through the field's singular source point?)")
+    return Image(img.reshape(H, W, 3), np.zeros((H, W, 3)), attrs)

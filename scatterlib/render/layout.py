@@ -34,7 +34,7 @@ M_SS, M_SA, M_G, M_ST = 0, 3, 6, 9
 N_MED = 12
 
 # --- lights: lgt_i columns
-LI_TYPE, LI_SHAPE, LI_PATH = range(3)
+LI_TYPE, LI_SHAPE, LI_PATH, LI_CUR = range(4)   # LI_CUR: container holding the light (-1: none)
 N_LI = 4
 LIGHT_BEAM, LIGHT_SPOT, LIGHT_SPHERE, LIGHT_RECT, LIGHT_ENV = range(5)
 # lgt_f columns

@@ -26,9 +26,10 @@ from scatterlib.render.schema import (
 )
 from scatterlib.render.shapes import Shape, parse_shape
 
-INTEGRATORS = ("path", "light", "auto")
+INTEGRATORS = ("path", "light", "auto", "model")
 _TOP_KEYS = {"unit", "camera", "media", "shapes", "lights", "integrator"}
 _INTEGRATOR_KEYS = {"type", "rr_depth", "batches"}
+_MODEL_KEYS = {"type", "field", "gather", "samples", "nodes"}
 SHAPE_CODES = {"halfspace": L.SHAPE_HALFSPACE, "slab": L.SHAPE_SLAB, "sphere": L.SHAPE_SPHERE,
                "box": L.SHAPE_BOX, "rectangle": L.SHAPE_RECT, "mesh": L.SHAPE_MESH}
 
@@ -38,6 +39,16 @@ class Integrator:
     type: str = "auto"
     rr_depth: int = 5         # Russian roulette from this many scattering events on
     batches: int = 16         # independent batches behind image_err (fixed spp)
+    field: str = "diffusion"  # model: the beam field (scatterlib.theory.beamfield.FIELDS)
+    gather: str = "ray"       # model: 'ray' (in-scattering along camera rays) or 'point'
+    samples: int = 1          # model: samples x samples rays per pixel
+    nodes: int = 24           # model: Gauss-Legendre nodes per side of the closest approach
+
+    def to_dict(self) -> dict:
+        if self.type == "model":
+            return {"type": self.type, "field": self.field, "gather": self.gather,
+                    "samples": self.samples, "nodes": self.nodes}
+        return {"type": self.type, "rr_depth": self.rr_depth, "batches": self.batches}
 
 
 @dataclass
@@ -58,8 +69,7 @@ class Scene:
             "media": {k: m.to_dict() for k, m in self.media.items()},
             "shapes": [s.to_dict() for s in self.shapes],
             "lights": [lt.to_dict() for lt in self.lights],
-            "integrator": {"type": self.integrator.type, "rr_depth": self.integrator.rr_depth,
-                           "batches": self.integrator.batches},
+            "integrator": self.integrator.to_dict(),
         }
 
     def to_json(self) -> str:
@@ -122,35 +132,62 @@ def _parse(data, path: str, base: Path) -> Scene:
     lights = [parse_light(i, lt, loc("lights", i)) for i, lt in enumerate(lights_d)]
     if sum(lt.type == "environment" for lt in lights) > 1:
         raise SceneError("lights: at most one environment light")
-    idata = mapping(data.get("integrator", {}) or {}, "integrator")
-    check_keys(idata, _INTEGRATOR_KEYS, "integrator")
-    integ = Integrator(choice(idata, "type", "integrator", INTEGRATORS, "auto", what="integrator"),
-                       integer(idata, "rr_depth", "integrator", 5, minimum=1),
-                       integer(idata, "batches", "integrator", 16, minimum=2))
+    integ = _parse_integrator(data.get("integrator", {}) or {})
     scene = Scene(unit, cam, media, shapes, lights, integ, path=path)
-    _check_placement(scene)
     from scatterlib.render.integrators.auto import assign_lights
 
+    if integ.type == "model":
+        from scatterlib.render.model_checks import check_model_scene
+
+        check_model_scene(scene)
+        scene.assignment = {lt.index: "model" for lt in lights}
+        return scene
     scene.assignment = assign_lights(scene)
+    _check_placement(scene)
     _check_visibility(scene)
     return scene
 
 
+def _parse_integrator(data) -> Integrator:
+    idata = mapping(data, "integrator")
+    typ = choice(idata, "type", "integrator", INTEGRATORS, "auto", what="integrator")
+    if typ == "model":
+        from scatterlib.render.integrators.model import GATHERS
+        from scatterlib.theory.beamfield import FIELDS
+
+        check_keys(idata, _MODEL_KEYS, "integrator")
+        return Integrator(typ, field=choice(idata, "field", "integrator", FIELDS, "diffusion",
+                                            what="field"),
+                          gather=choice(idata, "gather", "integrator", GATHERS, "ray",
+                                        what="gather"),
+                          samples=integer(idata, "samples", "integrator", 1, minimum=1),
+                          nodes=integer(idata, "nodes", "integrator", 24, minimum=2))
+    check_keys(idata, _INTEGRATOR_KEYS, "integrator")
+    return Integrator(typ, integer(idata, "rr_depth", "integrator", 5, minimum=1),
+                      integer(idata, "batches", "integrator", 16, minimum=2))
+
+
 def _check_placement(scene: Scene) -> None:
+    """Camera and lights outside every medium, except inside an index-matched container
+    when the light tracer renders every light (it starts photons in the light's container
+    and joins vertices to the camera through index-matched boundaries)."""
     cam = scene.camera
+    light_only = all(v == "light" for v in scene.assignment.values())
+    why = ("the camera must be outside every medium (or inside an index-matched one when "
+           "the light tracer renders every light)")
     s = scene.container_at(cam.position)
-    if s is not None:
-        raise SceneError(f"camera.position: inside {s.label}; the camera must be outside "
-                         f"every medium")
+    if s is not None and not (light_only and s.matched):
+        raise SceneError(f"camera.position: inside {s.label}; {why}")
     for lt in scene.lights:
         pos = lt.position
         if pos is None:
             continue
         s = scene.container_at(pos)
-        if s is not None:
+        if s is not None and not (light_only and s.matched and lt.delta):
             key = "origin" if lt.type == "beam" else ("position" if lt.type == "spot" else "center")
             raise SceneError(f"lights[{lt.index}].{key}: inside {s.label}; lights must be "
-                             f"outside every medium")
+                             f"outside every medium (beams and spots may be inside an "
+                             f"index-matched one when the light tracer renders every light)")
 
 
 def _check_visibility(scene: Scene) -> None:
@@ -288,6 +325,8 @@ def pack(scene: Scene, method: str | None = None) -> Packed:
         p = lt.params
         lgt_i[j, L.LI_TYPE] = LIGHT_CODES[lt.type]
         lgt_i[j, L.LI_SHAPE] = -1
+        holder = scene.container_at(lt.position) if lt.position is not None else None
+        lgt_i[j, L.LI_CUR] = holder.index if holder is not None else -1
         if lt.type == "beam":
             lgt_f[j, L.LF_P:L.LF_P + 3] = p["origin"]
             lgt_f[j, L.LF_D:L.LF_D + 3] = p["direction"]

@@ -39,7 +39,7 @@ from scatterlib.render.intersect import fresnel, intersect
 from scatterlib.render.layout import (
     C_APIX, C_FWD, C_POS, C_TYPE, CAM_ORTHO, IP_MAXEVENTS, IP_RRDEPTH, K_NONFINITE,
     K_SCATTER, K_SEGMENTS, K_TRUNCATED, KIND_DIELECTRIC, KIND_DIFFUSE, KIND_EMITTER,
-    KIND_MATCHED, LF_SEL, LF_W, LI_PATH, M_G, M_ST, P_EPS, SF_H, SF_IOR, SF_N, SF_P, SF_R,
+    KIND_MATCHED, LF_SEL, LF_W, LI_CUR, LI_PATH, M_G, M_ST, P_EPS, SF_H, SF_IOR, SF_N, SF_P, SF_R,
     SF_RHO, SF_S, SHAPE_BOX, SHAPE_HALFSPACE, SHAPE_SLAB, SI_KIND, SI_MED, SI_TYPE,
 )
 from scatterlib.render.lights import sample_emission
@@ -276,7 +276,7 @@ def trace_photon(st, gm, img, cnt, cam, shp_i, shp_f, med, lgt_i, lgt_f, tri, bv
     beta[0], beta[1], beta[2] = w0 / sel, w1 / sel, w2 / sel
     st, u = next_uniform(st, gm)
     h = min(int(3.0 * u), 2)
-    cur = NO_SHAPE
+    cur = lgt_i[j, LI_CUR]          # the container the light is in (-1: outside all)
     depth = 0
     for _ in range(ipar[IP_MAXEVENTS]):
         t, k, nx, ny, nz = intersect(ox, oy, oz, dx, dy, dz, tmin, INF, cur, shp_i, shp_f, tri,

@@ -1,0 +1,139 @@
+"""Radiance fields of a pencil beam in an infinite homogeneous medium, for rendering.
+
+A *beam field* gives the radiance L(x, omega) of the scattered light of a pencil beam of unit
+power entering along +z at the origin of an infinite medium (sigma_t = 1: lengths in mean
+free paths, L in mfp^-2 sr^-1), at positions x = (x, y, z) and directions omega = (wx, wy,
+wz) (unit vectors, the direction the light travels) in the beam's frame. Arguments are numpy
+arrays that broadcast against each other. The renderer's model integrator
+(:mod:`scatterlib.render.integrators.model`) scales lengths by each channel's sigma_t and
+gathers the field along camera rays; anything that has these methods can be plugged in (the
+lobe models of :mod:`scatterlib.lobes` are meant to be the next field).
+
+Each field says which scattering orders it holds (``orders``):
+
+* ``"1+"``: all scattered light (once and more), e.g. diffusion theory, whose source of
+  strength albedo carries all light that the beam scatters;
+* ``"2+"``: the multiply scattered light only (the light scattered once is rendered exactly,
+  in closed form, by the integrator);
+* ``"none"``: no field (the integrator renders the once-scattered light alone).
+
+Why here and not in the renderer: a field is transport theory in mfp (no scene units, no
+colour channels), like :mod:`scatterlib.theory.pencil`, whose fluence and vector irradiance
+the diffusion field reuses.
+
+Grosjean's approximation (:mod:`scatterlib.theory.grosjean`) is not offered as a field: the
+theory module has it for the isotropic point source only (whose first-collision source is
+isotropic, and whose D_G preserves the point source's <r^2>); a pencil version would put the
+first-collision source on the line of the beam with forward-peaked emission, an approximation
+scatterlib does not define.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from scatterlib.theory._params import TheoryParameterError, check_albedo_g
+from scatterlib.theory.pencil import fluence_pencil_diffusion, irradiance_pencil_diffusion
+
+__all__ = ["BeamField", "DiffusionField", "NoField", "FIELDS", "make_field"]
+
+FOUR_PI = 4.0 * math.pi
+
+
+class BeamField:
+    """Interface of a beam field (subclasses implement :meth:`radiance` and :meth:`inscatter`).
+
+    Attributes:
+        name: the field's name in scene files.
+        orders: ``"1+"``, ``"2+"`` or ``"none"`` (module docstring).
+        albedo, g: the medium (single-scattering albedo, Henyey-Greenstein anisotropy).
+    """
+
+    name = ""
+    orders = "none"
+
+    def __init__(self, albedo: float, g: float):
+        self.albedo, self.g = check_albedo_g(albedo, g)
+
+    def radiance(self, x, y, z, wx, wy, wz):
+        """L(x, omega) [mfp^-2 sr^-1] per unit beam power.
+
+        Args:
+            x, y, z: position in the beam frame (mfp), broadcasting arrays.
+            wx, wy, wz: unit direction of travel in the beam frame, broadcasting arrays.
+
+        Returns:
+            ndarray of the broadcast shape.
+        """
+        raise NotImplementedError
+
+    def inscatter(self, x, y, z, wx, wy, wz):
+        """(p * L)(x, omega) = int p_HG(omega . omega') L(x, omega') d omega' [mfp^-2 sr^-1]:
+        the phase-weighted radiance that scattering at x sends into omega (times sigma_s it is
+        the in-scattering source). Arguments and return as :meth:`radiance`."""
+        raise NotImplementedError
+
+
+class NoField(BeamField):
+    """No field: the integrator renders the once-scattered light alone (``field: single``)."""
+
+    name = "single"
+    orders = "none"
+
+    def radiance(self, x, y, z, wx, wy, wz):
+        return np.zeros(np.broadcast(x, y, z, wx, wy, wz).shape)
+
+    inscatter = radiance
+
+
+class DiffusionField(BeamField):
+    """Classical diffusion of the pencil beam (:mod:`scatterlib.theory.pencil`) as radiance:
+    L = phi / (4 pi) + 3 E . omega / (4 pi), phi and E = (E_rho, E_z) of the diffusion
+    source of strength albedo at depth 1/sigma_t' (the uncollided beam excluded).
+
+    Phase-weighted (Henyey-Greenstein, whose first Legendre moment is g):
+    p * L = phi / (4 pi) + 3 g E . omega / (4 pi). The P1 radiance is negative where
+    3 |E| > phi (within about a transport mean free path of the source point); it is used as
+    it is. At the source point itself (rho = 0, z = 1/sigma_t') the field is singular
+    (TheoryParameterError).
+    """
+
+    name = "diffusion"
+    orders = "1+"
+
+    def _parts(self, x, y, z, wx, wy, wz):
+        x, y, z, wx, wy, wz = np.broadcast_arrays(*(np.asarray(a, dtype=float)
+                                                    for a in (x, y, z, wx, wy, wz)))
+        rho = np.hypot(x, y)
+        phi = fluence_pencil_diffusion(rho, z, self.albedo, self.g)
+        e_rho, e_z = irradiance_pencil_diffusion(rho, z, self.albedo, self.g)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            w_rho = np.where(rho > 0, (x * wx + y * wy) / np.where(rho > 0, rho, 1.0), 0.0)
+        return phi, e_rho * w_rho + e_z * wz
+
+    def radiance(self, x, y, z, wx, wy, wz):
+        phi, e_w = self._parts(x, y, z, wx, wy, wz)
+        return (phi + 3.0 * e_w) / FOUR_PI
+
+    def inscatter(self, x, y, z, wx, wy, wz):
+        phi, e_w = self._parts(x, y, z, wx, wy, wz)
+        return (phi + 3.0 * self.g * e_w) / FOUR_PI
+
+
+FIELDS = {"diffusion": DiffusionField, "single": NoField}
+
+
+def make_field(name: str, albedo: float, g: float) -> BeamField:
+    """The field ``name`` (a key of :data:`FIELDS`) for one medium.
+
+    Raises:
+        TheoryParameterError: unknown name, or albedo / g out of range.
+    """
+    try:
+        cls = FIELDS[name]
+    except KeyError:
+        raise TheoryParameterError(f"unknown beam field {name!r}; known: "
+                                   f"{', '.join(sorted(FIELDS))}") from None
+    return cls(albedo, g)
