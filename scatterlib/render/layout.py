@@ -62,7 +62,9 @@ CAM_ORTHO, CAM_PERSP = 0, 1
 # --- run settings
 P_EPS = 0        # ray offset off surfaces (scene length units)
 N_PAR = 2
-IP_NSHAPE, IP_NLIGHT, IP_NPATHLIGHT, IP_ENV, IP_RRDEPTH, IP_MAXEVENTS = range(6)
+IP_NSHAPE, IP_NLIGHT, IP_NPATHLIGHT, IP_ENV, IP_RRDEPTH, IP_MAXEVENTS, IP_MAXSCATTER = range(7)
+# IP_MAXSCATTER: paths keep at most this many scattering events (medium or diffuse surface;
+# integrator key max_scatter; unlimited = IP_MAXEVENTS' guard)
 N_IPAR = 8
 
 # --- per-run counters returned by kernels

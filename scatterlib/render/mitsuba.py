@@ -34,7 +34,7 @@
 
 Refused (:class:`~scatterlib.errors.ScatterlibError`, one line): a medium whose g differs
 between channels (Mitsuba's ``hg`` takes one g), a ``beam`` light (Mitsuba has no
-collimated emitter: use a narrow ``spot``).
+collimated emitter: use a narrow ``spot``), an integrator ``max_scatter`` cap.
 
 :func:`render_mitsuba` renders the converted scene as ``runs`` independent renders with
 different seeds and returns an :class:`~scatterlib.render.film.Image` whose ``image_err``
@@ -87,7 +87,8 @@ def check_convertible(scene: Scene) -> None:
     """Refuse what Mitsuba 3 cannot express (without needing Mitsuba).
 
     Raises:
-        ScatterlibError: a medium whose g differs between channels, or a beam light.
+        ScatterlibError: a medium whose g differs between channels, a beam light, or a
+            ``max_scatter`` cap.
     """
     for name, med in scene.media.items():
         g = np.asarray(med.g, dtype=float)
@@ -101,6 +102,10 @@ def check_convertible(scene: Scene) -> None:
             raise ScatterlibError(
                 f"lights[{lt.index}]: Mitsuba has no collimated beam emitter; give it as a "
                 f"narrow 'spot' (cone_angle) to compare")
+    if scene.integrator.max_scatter is not None:
+        raise ScatterlibError(
+            "integrator.max_scatter: not converted (Mitsuba's max_depth counts dielectric "
+            "surface interactions as well as scattering events)")
 
 
 def _rgb(value) -> dict:

@@ -28,7 +28,7 @@ from scatterlib.render.shapes import Shape, parse_shape
 
 INTEGRATORS = ("path", "light", "auto", "model")
 _TOP_KEYS = {"unit", "camera", "media", "shapes", "lights", "integrator"}
-_INTEGRATOR_KEYS = {"type", "rr_depth", "batches"}
+_INTEGRATOR_KEYS = {"type", "rr_depth", "batches", "max_scatter"}
 _MODEL_KEYS = {"type", "field", "gather", "samples", "nodes"}
 SHAPE_CODES = {"halfspace": L.SHAPE_HALFSPACE, "slab": L.SHAPE_SLAB, "sphere": L.SHAPE_SPHERE,
                "box": L.SHAPE_BOX, "rectangle": L.SHAPE_RECT, "mesh": L.SHAPE_MESH}
@@ -43,12 +43,14 @@ class Integrator:
     gather: str = "ray"       # model: 'ray' (in-scattering along camera rays) or 'point'
     samples: int = 1          # model: samples x samples rays per pixel
     nodes: int = 24           # model: Gauss-Legendre nodes per side of the closest approach
+    max_scatter: int | None = None  # path/light: at most N scattering events (None: no cap)
 
     def to_dict(self) -> dict:
         if self.type == "model":
             return {"type": self.type, "field": self.field, "gather": self.gather,
                     "samples": self.samples, "nodes": self.nodes}
-        return {"type": self.type, "rr_depth": self.rr_depth, "batches": self.batches}
+        return {"type": self.type, "rr_depth": self.rr_depth, "batches": self.batches,
+                "max_scatter": self.max_scatter}
 
 
 @dataclass
@@ -163,8 +165,11 @@ def _parse_integrator(data) -> Integrator:
                           samples=integer(idata, "samples", "integrator", 1, minimum=1),
                           nodes=integer(idata, "nodes", "integrator", 24, minimum=2))
     check_keys(idata, _INTEGRATOR_KEYS, "integrator")
+    cap = None                # max_scatter absent or null: unlimited
+    if idata.get("max_scatter") is not None:
+        cap = integer(idata, "max_scatter", "integrator", minimum=0)
     return Integrator(typ, integer(idata, "rr_depth", "integrator", 5, minimum=1),
-                      integer(idata, "batches", "integrator", 16, minimum=2))
+                      integer(idata, "batches", "integrator", 16, minimum=2), max_scatter=cap)
 
 
 def _check_placement(scene: Scene) -> None:
@@ -380,6 +385,8 @@ def pack(scene: Scene, method: str | None = None) -> Packed:
     ipar[L.IP_ENV] = env if (env >= 0 and scene.assignment.get(env) == method) else -1
     ipar[L.IP_RRDEPTH] = scene.integrator.rr_depth
     ipar[L.IP_MAXEVENTS] = 1 << 22
+    cap = scene.integrator.max_scatter
+    ipar[L.IP_MAXSCATTER] = ipar[L.IP_MAXEVENTS] if cap is None else cap
     return Packed(scene.camera.pack(), shp_i, np.ascontiguousarray(shp_f), med, lgt_i, lgt_f,
                   np.ascontiguousarray(tri), np.ascontiguousarray(bvh_f),
                   np.ascontiguousarray(bvh_i), par, ipar)

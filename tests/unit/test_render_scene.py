@@ -62,6 +62,9 @@ BAD = [
      "lights[0]: a beam is a delta light"),
     (edit("integrator.type", "light"), "lights[0]: the light tracer cannot start at an environment"),
     (edit("integrator.type", "bdpt"), "integrator.type: unknown integrator 'bdpt'"),
+    (edit("integrator.max_scatter", -1), "integrator.max_scatter: must be >= 0, got -1"),
+    (edit("integrator.max_scatter", 1.5), "integrator.max_scatter: must be an integer"),
+    (edit("integrator.max_scatter", "two"), "integrator.max_scatter: must be an integer"),
     (edit("camera.resolution", [4, 0]), "camera.resolution: must be [width, height]"),
     (edit("camera.look_at", [0, 0, 5]), "camera.look_at: equals position"),
     (edit("camera.up", [0, 0, 2]), "camera.up: parallel to the view direction"),
@@ -217,3 +220,27 @@ def test_scene_walkable_for_converters():
     assert parse_scene(yaml.safe_load(yaml.safe_dump(d))).to_dict() == d
     with pytest.raises(ScatterlibError):
         parse_scene({"camera": 3})
+
+
+def test_max_scatter_round_trip_and_stored(tmp_path):
+    """integrator.max_scatter: absent or null = unlimited (None), kept in to_dict, the packed
+    run settings and the stored scene JSON; refused by the Mitsuba converter."""
+    from scatterlib.render import layout as L
+    from scatterlib.render.film import read_h5
+    from scatterlib.render.mitsuba import check_convertible
+    from scatterlib.render.scene import pack
+
+    s = parse_scene(BASE)
+    assert s.integrator.max_scatter is None and s.to_dict()["integrator"]["max_scatter"] is None
+    assert pack(s).ipar[L.IP_MAXSCATTER] == pack(s).ipar[L.IP_MAXEVENTS]
+    assert parse_scene(yaml.safe_load(yaml.safe_dump(s.to_dict()))).to_dict() == s.to_dict()
+    d = edit("integrator.max_scatter", 3)
+    s = parse_scene(d)
+    assert s.integrator.max_scatter == 3 and pack(s, "path").ipar[L.IP_MAXSCATTER] == 3
+    assert parse_scene(yaml.safe_load(yaml.safe_dump(s.to_dict()))).to_dict() == s.to_dict()
+    with pytest.raises(ScatterlibError, match="integrator.max_scatter: not converted"):
+        check_convertible(s)
+    scene = tmp_path / "scene.yaml"
+    scene.write_text(yaml.safe_dump(d))
+    assert main(["render", str(scene), "-o", str(tmp_path / "o.h5"), "--quiet"]) == 0
+    assert read_h5(tmp_path / "o.h5").scene["integrator"]["max_scatter"] == 3

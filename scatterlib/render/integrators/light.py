@@ -16,6 +16,10 @@ phase function or BRDF value towards the camera and W the camera's measurement f
 (:func:`scatterlib.render.camera.camera_project`). Curved dielectric boundaries cannot be
 connected through; the scene loader refuses the light tracer for them.
 
+With ``max_scatter`` N (layout ``IP_MAXSCATTER``) a photon ends after its N-th scattering
+event (medium or diffuse surface) has been joined to the camera: the image is the light
+scattered at most N times (N = 1: exactly the once-scattered light of a beam).
+
 Photon ``i`` uses ``photon_stream(key, i)``; photons are split into a fixed number of chunks
 with their own image buffers, summed in chunk order, so the image does not depend on the
 number of threads.
@@ -37,9 +41,9 @@ from scatterlib.render.integrators.common import (
 )
 from scatterlib.render.intersect import fresnel, intersect
 from scatterlib.render.layout import (
-    C_APIX, C_FWD, C_POS, C_TYPE, CAM_ORTHO, IP_MAXEVENTS, IP_RRDEPTH, K_NONFINITE,
-    K_SCATTER, K_SEGMENTS, K_TRUNCATED, KIND_DIELECTRIC, KIND_DIFFUSE, KIND_EMITTER,
-    KIND_MATCHED, LF_SEL, LF_W, LI_CUR, LI_PATH, M_G, M_ST, P_EPS, SF_H, SF_IOR, SF_N, SF_P, SF_R,
+    C_APIX, C_FWD, C_POS, C_TYPE, CAM_ORTHO, IP_MAXEVENTS, IP_MAXSCATTER, IP_RRDEPTH,
+    K_NONFINITE, K_SCATTER, K_SEGMENTS, K_TRUNCATED, KIND_DIELECTRIC, KIND_DIFFUSE,
+    KIND_EMITTER, KIND_MATCHED, LF_SEL, LF_W, LI_CUR, LI_PATH, M_G, M_ST, P_EPS, SF_H, SF_IOR, SF_N, SF_P, SF_R,
     SF_RHO, SF_S, SHAPE_BOX, SHAPE_HALFSPACE, SHAPE_SLAB, SI_KIND, SI_MED, SI_TYPE,
 )
 from scatterlib.render.lights import sample_emission
@@ -278,6 +282,7 @@ def trace_photon(st, gm, img, cnt, cam, shp_i, shp_f, med, lgt_i, lgt_f, tri, bv
     h = min(int(3.0 * u), 2)
     cur = lgt_i[j, LI_CUR]          # the container the light is in (-1: outside all)
     depth = 0
+    maxs = ipar[IP_MAXSCATTER]      # scattering events (medium or diffuse surface) allowed
     for _ in range(ipar[IP_MAXEVENTS]):
         t, k, nx, ny, nz = intersect(ox, oy, oz, dx, dy, dz, tmin, INF, cur, shp_i, shp_f, tri,
                                      bvh_f, bvh_i)
@@ -286,12 +291,16 @@ def trace_photon(st, gm, img, cnt, cam, shp_i, shp_f, med, lgt_i, lgt_f, tri, bv
             m = shp_i[cur, SI_MED]
             st, ts = sample_flight(st, gm, med, m, h)
             if ts < t:
+                if depth >= maxs:
+                    return st       # one event over max_scatter: the path ends unscored
                 x, y, z = ox + ts * dx, oy + ts * dy, oz + ts * dz
                 flight_update(beta, r, rv, med, m, h, ts, YES)
                 depth += 1
                 cnt[K_SCATTER] += 1
                 splat_vertex(img, x, y, z, NO, dx, dy, dz, 0.0, 0.0, 0.0, m, cur, cur, beta,
                              r, T, cam, shp_i, shp_f, med, tri, bvh_f, bvh_i, par)
+                if depth >= maxs:
+                    return st       # nothing after the last allowed vertex reaches the camera
                 gh = med[m, M_G + h]
                 st, u = next_uniform(st, gm)
                 mu, s = hg_cos_sin(u, gh)
@@ -327,10 +336,14 @@ def trace_photon(st, gm, img, cnt, cam, shp_i, shp_f, med, lgt_i, lgt_f, tri, bv
             nx, ny, nz = -nx, -ny, -nz
             cosd = -cosd
         if kind == KIND_DIFFUSE:
+            if depth >= maxs:
+                return st
             x, y, z = px + eps * nx, py + eps * ny, pz + eps * nz
             depth += 1
             splat_vertex(img, x, y, z, YES, dx, dy, dz, nx, ny, nz, ZERO, k, cur, beta,
                          r, T, cam, shp_i, shp_f, med, tri, bvh_f, bvh_i, par)
+            if depth >= maxs:
+                return st
             st, u = next_uniform(st, gm)
             st, cp, sp = random_azimuth(st, gm)
             dx, dy, dz = rotate(nx, ny, nz, math.sqrt(1.0 - u), math.sqrt(u), cp, sp)

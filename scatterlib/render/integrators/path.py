@@ -6,7 +6,11 @@ index-matched medium and at each diffuse surface vertex one next-event estimate 
 light chosen uniformly among the path tracer's lights (area lights, environment, spots),
 combined with the unidirectional hit of the same light by the balance heuristic; smooth
 dielectric boundaries reflect or refract with exact Fresnel probabilities. No depth cap:
-Russian roulette only, from ``rr_depth`` scattering events on.
+Russian roulette only, from ``rr_depth`` scattering events on. With ``max_scatter`` N
+(layout ``IP_MAXSCATTER``) a path ends where it would scatter an (N+1)-th time (medium or
+diffuse surface); its next-event estimate at the N-th vertex and its unscattered flight on
+from there (to an emitter or the environment) are kept, so the image is the light scattered
+at most N times, the same subset of paths as the light tracer's.
 
 Sample ``s`` of pixel ``p`` uses the random stream ``photon_stream(key, s * npix + p)``;
 pixels are independent, so an image does not depend on the number of threads.
@@ -29,8 +33,8 @@ from scatterlib.render.integrators.common import (
 from scatterlib.render.intersect import fresnel, intersect
 from scatterlib.render.layout import (
     C_H, C_W,
-    IP_ENV, IP_MAXEVENTS, IP_NPATHLIGHT, IP_RRDEPTH, K_NONFINITE, K_SCATTER, K_SEGMENTS,
-    K_TRUNCATED, KIND_DIELECTRIC, KIND_DIFFUSE, KIND_EMITTER, KIND_MATCHED, LF_SEL, LF_W,
+    IP_ENV, IP_MAXEVENTS, IP_MAXSCATTER, IP_NPATHLIGHT, IP_RRDEPTH, K_NONFINITE, K_SCATTER,
+    K_SEGMENTS, K_TRUNCATED, KIND_DIELECTRIC, KIND_DIFFUSE, KIND_EMITTER, KIND_MATCHED, LF_SEL, LF_W,
     LI_PATH, LI_TYPE, LIGHT_RECT, M_G, P_EPS, SF_IOR, SF_LE, SF_RHO, SI_KIND, SI_LIGHT,
     SI_MED,
 )
@@ -127,6 +131,7 @@ def trace_path(st, gm, fx, fy, L, cnt, cam, shp_i, shp_f, med, lgt_i, lgt_f, tri
     eps = par[P_EPS]
     npl = ipar[IP_NPATHLIGHT]
     env = ipar[IP_ENV]
+    maxs = ipar[IP_MAXSCATTER]      # scattering events (medium or diffuse surface) allowed
     for _ in range(ipar[IP_MAXEVENTS]):
         t, k, nx, ny, nz = intersect(ox, oy, oz, dx, dy, dz, tmin, INF, cur, shp_i, shp_f, tri,
                                      bvh_f, bvh_i)
@@ -135,6 +140,8 @@ def trace_path(st, gm, fx, fy, L, cnt, cam, shp_i, shp_f, med, lgt_i, lgt_f, tri
             m = shp_i[cur, SI_MED]
             st, ts = sample_flight(st, gm, med, m, h)
             if ts < t:
+                if depth >= maxs:
+                    return st     # one event over max_scatter: the path carries nothing
                 x, y, z = ox + ts * dx, oy + ts * dy, oz + ts * dz
                 flight_update(beta, r, rv, med, m, h, ts, YES)
                 depth += 1
@@ -198,6 +205,8 @@ def trace_path(st, gm, fx, fy, L, cnt, cam, shp_i, shp_f, med, lgt_i, lgt_f, tri
             nx, ny, nz = -nx, -ny, -nz     # normal facing the incoming path
             cosd = -cosd
         if kind == KIND_DIFFUSE:
+            if depth >= maxs:
+                return st
             x, y, z = px + eps * nx, py + eps * ny, pz + eps * nz
             depth += 1
             if npl > 0:
