@@ -1,7 +1,8 @@
 """Benchmark of the lobe fits on the default pencil grid (15 x 40 bins, 36 x 36 directions).
 
     python benchmarks/bench_fit.py [SIM.h5] [--jobs N] [--mcmc-bins 100] [--sweep-point] [--profile]
-                                   [--skip-lsq]
+                                   [--skip-lsq] [--models sg,de] [--de-coords anchor|native]
+                                   [--anchor-quantile Q]
 
 Without SIM.h5 a g = 0.9, albedo 0.5 pencil simulation (1e6 photons) is traced first.
 Prints
@@ -17,6 +18,9 @@ Prints
   default MCMC bins (every 3rd rho and 4th z bin plus the figure bins), both models and
   variants, minus the same fit without emcee;
 * ``--profile``: a cProfile summary of a serial run on a sub-grid.
+
+``--models`` restricts the MCMC part to some models; ``--de-coords`` and ``--anchor-quantile``
+set the DE sampling coordinates (docs/lobes.md, "MCMC"; trees before them do not know these).
 
 Only the pipeline's API is used, so the same script times an older tree too
 (``PYTHONPATH=OLD_TREE python benchmarks/bench_fit.py``; the imported path is printed).
@@ -90,6 +94,9 @@ def main():
     ap.add_argument("--sweep-point", action="store_true")
     ap.add_argument("--skip-lsq", action="store_true", help="no full-grid LSQ timing")
     ap.add_argument("--profile", action="store_true")
+    ap.add_argument("--models", default="sg,de", help="models of the MCMC part, comma-separated")
+    ap.add_argument("--de-coords", help="DE sampling coordinates (anchor or native)")
+    ap.add_argument("--anchor-quantile", type=float, help="2h = this Fisher-weighted quantile of s")
     a = ap.parse_args()
     import scatterlib
     from scatterlib.cli import main as cli
@@ -103,7 +110,10 @@ def main():
              "-o", sim_path, "--quiet"])
     sim = P.read_simulation(sim_path)
     print(f"grid {sim.radiance.shape}, jobs {a.jobs}, cpus {os.cpu_count()}, load {os.getloadavg()[0]:.1f}")
-    models, variants = ("sg", "de"), ("fixed", "free")
+    variants = ("fixed", "free")
+    models = tuple(a.models.split(","))
+    mc_kw = {k: v for k, v in (("de_coords", a.de_coords), ("anchor_quantile", a.anchor_quantile)) if v is not None}
+    mc_settings = P.MC.McmcSettings(**mc_kw)
     if not a.skip_lsq:
         for vs in (("fixed",), variants):
             st = P.FitSettings(variants=vs, mcmc="none", jobs=a.jobs)
@@ -118,9 +128,10 @@ def main():
     sub = sub_simulation(P, sim, pick)
     base = P.FitSettings(models=models, variants=variants, mcmc="none", jobs=a.jobs)
     _, w0, c0 = timed(run_bins, P, sub, base)
-    full = P.FitSettings(models=models, variants=variants, mcmc="all", jobs=a.jobs, mcmc_variants=variants)
+    full = P.FitSettings(models=models, variants=variants, mcmc="all", jobs=a.jobs, mcmc_variants=variants,
+                         mcmc_settings=mc_settings)
     results, w1, c1 = timed(run_bins, P, sub, full)
-    print(f"MCMC sg+de fixed+free, {len(pick)} bins: {w1:6.1f} s wall, {c1:6.1f} s CPU; without emcee "
+    print(f"MCMC {'+'.join(models)} fixed+free {mc_kw or ''}, {len(pick)} bins: {w1:6.1f} s wall, {c1:6.1f} s CPU; without emcee "
           f"{w0:5.1f} s wall, {c0:5.1f} s CPU; emcee {w1 - w0:6.1f} s wall, {c1 - c0:6.1f} s CPU")
     print("\n".join(chain_table(results, models, variants)))
     if a.sweep_point:

@@ -7,13 +7,21 @@ Priors: flat in the fitted parameters inside the bounds of
 flat on the circle for a free theta_p. The log-probability is vectorised over
 walkers (``vectorize=True``).
 
+Sampled coordinates (:mod:`scatterlib.lobes.reparam`): SG in its fitted parameters; DE by
+default in anchor coordinates u = (log L(0), log L(h), log L(2h) [, theta_p]), whose posterior
+is much closer to Gaussian than that of (kappa, gamma) (``de_coords = "native"`` samples
+(log M, kappa, gamma) directly). The log density in u adds log |det dx/du|, so the posterior
+and both priors are those in the fitted parameters; the autocorrelation times, convergence
+and thinning refer to the sampled coordinates, the quantiles to the fitted parameters.
+
 Moves: differential evolution (80 %) and DE snooker (20 %).
-Walkers start from N(x_lsq, C_lsq) (each direction capped at a tenth of the
-allowed range), which is already close to the posterior; chains then grow in
+Walkers start from N(u(x_lsq), J C_lsq J^T), J = du/dx (C_lsq with each direction capped at
+a tenth of the allowed range), which is already close to the posterior; chains then grow in
 chunks until they are at least ``n_tau`` integrated autocorrelation times long
 and the estimate of tau has settled (relative change < ``tau_rtol``), or the
-step budget runs out (flag MCMC_NOT_CONVERGED). The first 2 tau_max steps are
-discarded; quantiles (16, 50, 84 %) come from the rest, thinned by tau_min/2.
+step budget runs out (flag MCMC_NOT_CONVERGED). Where the walkers find a much better
+optimum than the least squares' (a local optimum, e.g. of a free DE axis), the chain restarts
+there (``MAX_RESTARTS``, ``RESTART_GAIN``). The first 2 tau_max steps are discarded; quantiles (16, 50, 84 %) come from the rest, thinned by tau_min/2.
 """
 
 from __future__ import annotations
@@ -22,19 +30,29 @@ import time
 import warnings
 from dataclasses import dataclass, field
 
-import emcee
 import numpy as np
 
 from . import flags as FL
 from . import kernels
 from . import forward as F
 from . import models as M
+from . import reparam as R
+from . import sampler as SM
 from .data import AngularGrid, LobeData
 from .estimate import wrap_angle
 from .lsq import FitResult
 
 QUANTILES = (16.0, 50.0, 84.0)
 PRIORS = ("jeffreys", "flat")
+DE_COORDS = ("anchor", "native")  # DE sampled in anchor coordinates or in (log M, kappa, gamma)
+# A chain restarts (at most MAX_RESTARTS times, in the first half of the step budget) around the
+# best point its walkers found when that beats the log density at the least-squares optimum by
+# more than RESTART_GAIN: the least squares ended in a local optimum. Inside one near-Gaussian
+# mode no sample exceeds the mode's log density, and the mode of the sampled density lies within
+# O(1) of the least-squares optimum's (prior and Jacobian vary by O(1) across the posterior), so
+# 10 (a chi^2 better by 20) fires on distinct optima only; a needless restart costs one chunk.
+MAX_RESTARTS = 3
+RESTART_GAIN = 10.0
 
 
 @dataclass
@@ -45,6 +63,8 @@ class McmcSettings:
     chunk: int = 100  # steps between two checks of tau (mean overshoot of the 50 tau: half a chunk)
     max_steps: int = 5000
     prior: str = "jeffreys"  # or "flat" (flat in the fitted parameters inside the bounds)
+    de_coords: str = "anchor"  # DE_COORDS
+    anchor_quantile: float = R.ANCHOR_SPAN_QUANTILE  # 2h = this Fisher-weighted quantile of s
 
     def walkers(self, n_params: int) -> int:
         return self.n_walkers if self.n_walkers > 0 else max(8, 2 * n_params + 4)
@@ -52,7 +72,7 @@ class McmcSettings:
     def moves(self):
         # differential-evolution moves: tau ~ 3-4x shorter than the stretch move on
         # near-Gaussian posteriors in 2-4 dimensions; the snooker move helps curved ones
-        return [(emcee.moves.DEMove(), 0.8), (emcee.moves.DESnookerMove(), 0.2)]
+        return [(SM.DEMove(), 0.8), (SM.DESnookerMove(), 0.2)]
 
 
 @dataclass
@@ -64,13 +84,14 @@ class McmcResult:
     p84: np.ndarray
     tau: np.ndarray
     acceptance: float
-    steps: int
+    steps: int  # steps run in all (those before a restart included)
     converged: bool
     status: int
     derived: dict = field(default_factory=dict)  # derived parameter name -> (p16, median, p84)
     samples: np.ndarray | None = None  # thinned flat chain (kept only on request)
     error: str = ""  # why the chain failed (status MCMC_FAILED), else empty
     seconds: float = 0.0  # CPU time of the chain (this process)
+    restarts: int = 0  # restarts at a better optimum than the least squares' (see MAX_RESTARTS)
 
 
 def log_probability_factory(spec: F.ModelSpec, data: LobeData, geom: F.Geometry, prior: str = "jeffreys"):
@@ -104,7 +125,31 @@ def log_probability_factory(spec: F.ModelSpec, data: LobeData, geom: F.Geometry,
     return log_prob
 
 
-def _initial_walkers(spec, x0, cov, n_walkers, rng, log_prob):
+def sampling_coordinates(spec: F.ModelSpec, fit: FitResult, data: LobeData, grid: AngularGrid,
+                         settings: McmcSettings):
+    """The coordinates emcee walks in for this chain (:mod:`scatterlib.lobes.reparam`)."""
+    if spec.model != "de" or settings.de_coords == "native":
+        return R.Identity()
+    geom = F.Geometry(grid, fit.theta_p, mask=data.used)  # the axis of the fit, also when free
+    h = R.anchor_step(fit.x, geom, data.sigma[data.used], settings.anchor_quantile)
+    return R.Anchors(h, spec.variant == "free")
+
+
+def sampled_log_probability(log_prob_x, coords):
+    """Log density in the sampled coordinates: log p(x(u)) + log |det dx/du|, U (W, P) -> (W,)."""
+    if isinstance(coords, R.Identity):
+        return log_prob_x
+
+    def log_prob(U):
+        X, logdet = coords.from_sampled(U)
+        lp = log_prob_x(X) + logdet
+        return np.where(np.isfinite(lp), lp, -np.inf)
+
+    return log_prob
+
+
+def _initial_walkers(spec, coords, x0, cov, n_walkers, rng, log_prob):
+    """Walkers around u(x0) for the sampled log density ``log_prob``, (n_walkers, P)."""
     lo, hi = spec.bounds
     width = np.where(np.isfinite(hi - lo), hi - lo, 2 * np.pi)
     sd = np.sqrt(np.clip(np.diag(cov), 0, None))
@@ -112,15 +157,18 @@ def _initial_walkers(spec, x0, cov, n_walkers, rng, log_prob):
     scale = np.where(np.isfinite(sd) & (sd > 0), np.minimum(sd, cap) / np.where(sd > 0, sd, 1), 1.0)
     C = cov * np.outer(scale, scale)
     C = np.where(np.isfinite(C), C, 0.0) + np.diag((1e-6 * width) ** 2)
+    x0 = np.clip(x0, np.where(np.isfinite(lo), lo + 1e-9 * width, -np.inf), np.where(np.isfinite(hi), hi - 1e-9 * width, np.inf))
+    u0 = coords.to_sampled(x0)
+    Ju = coords.jacobian(x0)
+    C = Ju @ C @ Ju.T  # the covariance pushed into the sampled coordinates
     try:
         Lc = np.linalg.cholesky(C)
     except np.linalg.LinAlgError:
-        Lc = np.diag(np.sqrt(np.diag(C)))
-    x0 = np.clip(x0, np.where(np.isfinite(lo), lo + 1e-9 * width, -np.inf), np.where(np.isfinite(hi), hi - 1e-9 * width, np.inf))
+        Lc = np.diag(np.sqrt(np.clip(np.diag(C), 0, None)))
     out = np.empty((n_walkers, x0.size))
     filled = 0
     for _ in range(50):
-        trial = x0 + rng.standard_normal((n_walkers, x0.size)) @ Lc.T
+        trial = u0 + rng.standard_normal((n_walkers, x0.size)) @ Lc.T
         ok = np.isfinite(log_prob(trial))
         take = trial[ok][: n_walkers - filled]
         out[filled : filled + take.shape[0]] = take
@@ -128,8 +176,9 @@ def _initial_walkers(spec, x0, cov, n_walkers, rng, log_prob):
         if filled == n_walkers:
             return out
         Lc = Lc * 0.3  # shrink the ball towards the optimum
-    # last resort: a tiny ball
-    out[filled:] = x0 + 1e-8 * width * rng.standard_normal((n_walkers - filled, x0.size))
+    # last resort: a tiny ball (drawn in the fitted parameters)
+    for k in range(filled, n_walkers):
+        out[k] = coords.to_sampled(x0 + 1e-8 * width * rng.standard_normal(x0.size))
     return out
 
 
@@ -157,34 +206,50 @@ def run(
     nw = settings.walkers(P)
     rng = np.random.default_rng(seed)
     geom = F.Geometry(grid, fit.theta_p if spec.variant == "fixed" else None, mask=data.used)
-    log_prob = log_probability_factory(spec, data, geom, settings.prior)
     nan = np.full(P, np.nan)
     try:
-        p0 = _initial_walkers(spec, fit.x.copy(), fit.cov, nw, rng, log_prob)
-        sampler = emcee.EnsembleSampler(nw, P, log_prob, vectorize=True, moves=settings.moves())
+        coords = sampling_coordinates(spec, fit, data, grid, settings)
+        log_prob = sampled_log_probability(log_probability_factory(spec, data, geom, settings.prior), coords)
+        p0 = _initial_walkers(spec, coords, fit.x.copy(), fit.cov, nw, rng, log_prob)
+        sampler = SM.EnsembleSampler(nw, P, log_prob, vectorize=True, moves=settings.moves())
         sampler._random = np.random.mtrand.RandomState(rng.integers(2**32 - 1))
         state = p0
-        steps, tau, tau_prev, converged = 0, np.full(P, np.inf), None, False
+        lp_ref = float(log_prob(coords.to_sampled(fit.x)[None])[0])
+        steps, length, restarts = 0, 0, 0
+        tau, tau_prev, converged = np.full(P, np.inf), None, False
         while steps < settings.max_steps:
             n = min(settings.chunk, settings.max_steps - steps)
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore")
                 state = sampler.run_mcmc(state, n, progress=False)
             steps += n
+            length += n
+            lp = sampler.get_log_prob()
+            best = np.unravel_index(np.argmax(lp), lp.shape)
+            if (restarts < MAX_RESTARTS and steps <= settings.max_steps // 2
+                    and lp[best] > (lp_ref if np.isfinite(lp_ref) else -np.inf) + RESTART_GAIN):
+                # the walkers found a better optimum than the least squares': start again there
+                x_best = coords.from_sampled(sampler.get_chain()[best][None])[0][0]
+                lp_ref = float(lp[best])
+                state = _initial_walkers(spec, coords, x_best, fit.cov, nw, rng, log_prob)
+                sampler.reset()
+                restarts += 1
+                length, tau_prev = 0, None
+                continue
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore")
                 tau = np.asarray(sampler.get_autocorr_time(tol=0, quiet=True), float)
             if np.all(np.isfinite(tau)) and tau_prev is not None:
                 settled = np.all(np.abs(tau - tau_prev) <= settings.tau_rtol * tau)
-                if steps >= settings.n_tau * np.max(tau) and settled:
+                if length >= settings.n_tau * np.max(tau) and settled:
                     converged = True
                     break
             tau_prev = tau
-        tau_max = float(np.max(tau)) if np.all(np.isfinite(tau)) else steps / 10
+        tau_max = float(np.max(tau)) if np.all(np.isfinite(tau)) else length / 10
         tau_min = float(np.min(tau)) if np.all(np.isfinite(tau)) else 1.0
-        discard = min(int(2 * tau_max), steps // 2)
+        discard = min(int(2 * tau_max), length // 2)
         thin = max(1, int(tau_min / 2))
-        flat = sampler.get_chain(discard=discard, thin=thin, flat=True)
+        flat, _ = coords.from_sampled(sampler.get_chain(discard=discard, thin=thin, flat=True))
         med, p16, p84 = np.empty(P), np.empty(P), np.empty(P)
         for i in range(P):
             if i == spec.periodic_index:
@@ -202,10 +267,11 @@ def run(
         values = np.concatenate([med, p16, p84, np.ravel(list(derived.values()))])
         if not np.all(np.isfinite(values)):
             status |= FL.MCMC_FAILED
-        tau_out = np.where(np.isfinite(tau), tau, float(steps))
+        tau_out = np.where(np.isfinite(tau), tau, float(length))
         return McmcResult(
             med, p16, p84, tau_out, float(np.mean(sampler.acceptance_fraction)), steps,
             converged, status, derived, flat if keep_samples else None, seconds=time.process_time() - t0,
+            restarts=restarts,
         )
     except (ValueError, np.linalg.LinAlgError, FloatingPointError) as exc:  # pragma: no cover
         return McmcResult(nan, nan, nan, np.full(P, np.nan), np.nan, 0, False, FL.MCMC_FAILED, error=str(exc),

@@ -188,6 +188,10 @@ class FitSettings:
             raise SettingsError("mcmc_settings.chunk", "must be >= 10")
         if ms.prior not in MC.PRIORS:
             raise SettingsError("mcmc_settings.prior", f"must be one of {', '.join(MC.PRIORS)}")
+        if ms.de_coords not in MC.DE_COORDS:
+            raise SettingsError("mcmc_settings.de_coords", f"must be one of {', '.join(MC.DE_COORDS)}")
+        if not 0 < ms.anchor_quantile <= 1:
+            raise SettingsError("mcmc_settings.anchor_quantile", "must be in (0, 1]")
         if ms.max_steps < ms.chunk:
             raise SettingsError("mcmc_settings.max_steps", f"must be >= the chunk ({ms.chunk})")
 
@@ -205,10 +209,11 @@ class FitSettings:
         """
         d = dict(d)
         # files written before these settings existed were fitted with the file's errors as
-        # weights and sampled with flat priors
+        # weights and sampled with flat priors, DE in (log M, kappa, gamma)
         d.setdefault("weights", "data")
         ms_d = dict(d.pop("mcmc_settings", {}))
         ms_d.setdefault("prior", "flat")
+        ms_d.setdefault("de_coords", "native")
         try:
             ms = MC.McmcSettings(**ms_d)
             for f in fields(cls):
