@@ -60,7 +60,7 @@ QUANTITIES = {
     "nfev": ("1", "least-squares function evaluations"),
     "status": ("1", "status bits"),
     "mcmc_acceptance": ("1", "mean MCMC acceptance fraction"),
-    "mcmc_steps": ("steps", "MCMC chain length"),
+    "mcmc_steps": ("steps", "MCMC steps run (those before a restart included)"),
     "mcmc_converged": ("1", "1: chain >= n_tau tau, 0: not converged, -1: not run"),
 }
 _LSQ_QUANTITIES = ("chi2", "dof", "chi2_red", "chi2_zero", "width", "nfev", "status")

@@ -6,6 +6,8 @@ seed): only work whose result is not needed is cut.
 * :class:`EnsembleSampler` does not copy the Mersenne-Twister state into every step's
   ``State`` (``random_state``, about 50 us a step): chains here continue in one process from
   the ``State`` returned by ``run_mcmc``, so the copy, meant for resuming elsewhere, is unused.
+  It also takes the log densities of a vectorised, blob-free ``log_prob`` as one array
+  (emcee probes each result for blobs and converts it walker by walker).
 * :class:`DEMove`, :class:`DESnookerMove`: the Metropolis accept/reject of a sub-ensemble in
   one array operation instead of a Python loop over walkers. ``RandomState.rand(n)`` gives the
   same numbers as n calls of ``rand()``, so the same walkers are accepted.
@@ -22,6 +24,21 @@ __all__ = ["EnsembleSampler", "DEMove", "DESnookerMove"]
 
 class EnsembleSampler(emcee.EnsembleSampler):
     """emcee.EnsembleSampler without the per-step copy of the random state (see the module text)."""
+
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **kwargs)
+        if not self.vectorize or self.params_are_named:
+            raise ValueError("this sampler needs vectorize=True and unnamed parameters")
+
+    def compute_log_prob(self, coords):
+        """log_prob of walkers ``coords`` (W, P) -> ((W,), None); emcee's checks on the input and
+        the NaN check on the output, no blobs."""
+        if not np.all(np.isfinite(coords)):
+            raise ValueError("At least one parameter value was infinite or NaN")
+        log_prob = np.asarray(self.log_prob_fn(coords), dtype=np.float64).reshape(len(coords))
+        if np.any(np.isnan(log_prob)):
+            raise ValueError("Probability function returned NaN")
+        return log_prob, None
 
     @property
     def random_state(self):

@@ -140,3 +140,36 @@ def test_fast_sampler_draws_the_same_chain_as_stock_emcee():
     for a, b in zip(*chains):
         np.testing.assert_array_equal(a, b)
     assert 0.1 < np.mean(chains[1][2]) < 0.9
+
+
+def test_chain_restarts_at_a_better_optimum_and_matches_the_least_squares():
+    """A least-squares result left far from the optimum (the free DE axis 40 errors off, as
+    where the least squares stop in a local optimum of theta_p) makes the chain restart where
+    its walkers found the better optimum; the posterior then matches the least squares at the
+    true optimum. Bounds: the median within 4 posterior half-widths of the LSQ optimum (in the
+    Gaussian regime the median's offset is at most a few tenths of a half-width: 1e5 peak counts,
+    known errors; a chain of >= 50 tau has Monte-Carlo error <= 0.15 half-widths, so 4 is > 10
+    sd of noise: false alarm < 1e-6 per parameter, fixed seed), and each half-width within 30 %
+    of the LSQ error (5.5 sd of one chain's half-width, as in the statistical coverage test)."""
+    from dataclasses import replace
+
+    from scatterlib.lobes import lsq
+
+    grid = D.AngularGrid.uniform(12, 12, 2)
+    spec = F.ModelSpec("de", "free")
+    x = np.array([np.log(10.0), 4.0, 0.7, 0.5])
+    Lt = S.true_radiance(spec, x, grid, 0.5)
+    L, sig = S.gaussian_noise(Lt, grid, np.random.default_rng(21), peak_counts=1e5)
+    data = D.fold_known_sigma(L, sig, grid)
+    xt = x.copy()
+    xt[0] -= np.log(data.scale)
+    r = lsq.fit(spec, data, grid, xt)
+    assert r.status == 0
+    off = r.x.copy()
+    off[3] += 40 * r.err[3]
+    bad = replace(r, x=off, theta_p=float(off[3]))
+    res = mcmc.run(spec, data, grid, bad, seed=[3], settings=mcmc.McmcSettings())
+    assert res.restarts >= 1 and res.converged and res.status == 0
+    half = 0.5 * (res.p84 - res.p16)
+    assert np.all(np.abs(res.median - r.x) < 4 * half), (res.median - r.x) / half
+    np.testing.assert_allclose(half, r.err, rtol=0.3)
