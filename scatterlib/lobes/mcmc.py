@@ -30,6 +30,7 @@ import time
 import warnings
 from dataclasses import dataclass, field
 
+import emcee
 import numpy as np
 
 from . import flags as FL
@@ -72,7 +73,7 @@ class McmcSettings:
     def moves(self):
         # differential-evolution moves: tau ~ 3-4x shorter than the stretch move on
         # near-Gaussian posteriors in 2-4 dimensions; the snooker move helps curved ones
-        return [(SM.DEMove(), 0.8), (SM.DESnookerMove(), 0.2)]
+        return [(emcee.moves.DEMove(), 0.8), (emcee.moves.DESnookerMove(), 0.2)]
 
 
 @dataclass

@@ -130,8 +130,8 @@ def test_fast_sampler_draws_the_same_chain_as_stock_emcee():
 
     p0 = np.random.default_rng(1).standard_normal((10, 3))
     chains = []
-    for Sampler, moves in ((emcee.EnsembleSampler, [(emcee.moves.DEMove(), 0.8), (emcee.moves.DESnookerMove(), 0.2)]),
-                           (SM.EnsembleSampler, [(SM.DEMove(), 0.8), (SM.DESnookerMove(), 0.2)])):
+    for Sampler in (emcee.EnsembleSampler, SM.EnsembleSampler):
+        moves = [(emcee.moves.DEMove(), 0.8), (emcee.moves.DESnookerMove(), 0.2)]
         s = Sampler(10, 3, log_prob, vectorize=True, moves=moves)
         s._random = np.random.mtrand.RandomState(7)
         state = s.run_mcmc(p0, 150, progress=False)
