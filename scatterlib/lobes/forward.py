@@ -94,8 +94,14 @@ class Geometry:
         else:
             self.t = self.s = np.zeros((1, 1))  # the kernels' unused fixed-axis arrays
 
-    def kernel_args(self):
-        """(omega, w, t, s) for :mod:`scatterlib.lobes.kernels`."""
+    def kernel_args(self, spec: ModelSpec):
+        """(omega, w, t, s) for the kernels of :mod:`scatterlib.lobes.kernels` evaluating ``spec``.
+
+        Raises:
+            ValueError: the fixed variant on a geometry without an axis.
+        """
+        if spec.variant == "fixed" and self.theta_p is None:
+            raise ValueError("the fixed variant needs a Geometry with theta_p")
         return self.omega, self.w, self.t, self.s
 
     def axis_terms(self, spec: ModelSpec, X):
@@ -157,13 +163,11 @@ def predict_one(spec: ModelSpec, x, geom: Geometry, jac: bool = False):
     """:func:`predict` of one parameter vector by the fused numba kernel
     (:func:`scatterlib.lobes.kernels.predict_bins`, tested against :func:`predict`): m (J,) and,
     with jac, dm/dx (J, P). The least squares' forward model (about 20x faster than numpy)."""
-    if spec.variant == "fixed" and geom.theta_p is None:
-        raise ValueError("the fixed variant needs a Geometry with theta_p")
     x = np.ascontiguousarray(x, dtype=float)
     nj = geom.w.shape[0]
     m = np.empty(nj)
     J = np.empty((nj, x.size)) if jac else np.empty((1, x.size))
-    kernels.predict_bins(spec.model == "de", spec.variant == "free", jac, x, *geom.kernel_args(), m, J)
+    kernels.predict_bins(spec.model == "de", spec.variant == "free", jac, x, *geom.kernel_args(spec), m, J)
     return (m, J) if jac else m
 
 

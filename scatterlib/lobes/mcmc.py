@@ -105,10 +105,7 @@ def log_probability_factory(spec: F.ModelSpec, data: LobeData, geom: F.Geometry,
     lo, hi = spec.bounds
     is_de, free = spec.model == "de", spec.variant == "free"
     jeffreys = prior == "jeffreys"
-    omega = np.ascontiguousarray(geom.omega)
-    w = np.ascontiguousarray(geom.w)
-    tfix = np.ascontiguousarray(geom.t) if not free else np.zeros((1, 1))
-    sfix = np.ascontiguousarray(geom.s) if not free else np.zeros((1, 1))
+    omega, w, tfix, sfix = geom.kernel_args(spec)
 
     def log_prob(X):
         X = np.atleast_2d(X)

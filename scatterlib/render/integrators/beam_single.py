@@ -62,23 +62,26 @@ def _crossings(cam, ax, ay, az, ex, ey, ez, s_len):
                 n += 1
     else:
         d0, d1 = 1.0, 0.0
-    for k in range(W + 1):
-        c = cam[C_HALFW] * (2.0 * k / W - 1.0)
-        den = a1 - c * d1
-        if den != 0.0:
-            s = (c * d0 - a0) / den
-            if 0.0 < s < s_len:
-                out[n] = s
-                n += 1
-    for k in range(H + 1):
-        c = cam[C_HALFH] * (1.0 - 2.0 * k / H)
-        den = b1 - c * d1
-        if den != 0.0:
-            s = (c * d0 - b0) / den
-            if 0.0 < s < s_len:
-                out[n] = s
-                n += 1
+    n = _edge_crossings(out, n, W, cam[C_HALFW], 1.0, a0, a1, d0, d1, s_len)
+    n = _edge_crossings(out, n, H, cam[C_HALFH], -1.0, b0, b1, d0, d1, s_len)
     return np.sort(out[:n])
+
+
+@njit(**JIT)
+def _edge_crossings(out, n, count, half, sign, p0, p1, d0, d1, s_len):
+    """Append to ``out[n:]`` the beam parameters s in (0, s_len) where the image coordinate
+    (p0 + s p1)/(d0 + s d1) meets one of the ``count + 1`` pixel edges
+    c_k = half * sign * (2k/count - 1) (columns: sign 1; rows, counted from the top: -1);
+    returns the new n."""
+    for k in range(count + 1):
+        c = half * (sign * (2.0 * k / count - 1.0))
+        den = p1 - c * d1
+        if den != 0.0:
+            s = (c * d0 - p0) / den
+            if 0.0 < s < s_len:
+                out[n] = s
+                n += 1
+    return n
 
 
 @njit(**JIT)
