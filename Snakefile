@@ -35,6 +35,8 @@ include: "workflow/rules/summarize.smk"
 include: "workflow/rules/studies.smk"
 # The renderer: the master's report's scenes, error against render time.
 include: "workflow/rules/render.smk"
+# The lobe model of the whole medium: its own sweep, the build, the cross-validation.
+include: "workflow/rules/model.smk"
 
 
 rule all:
@@ -42,4 +44,5 @@ rule all:
         final_targets(),
         study_targets(),
         render_targets(),
+        model_targets(),
     default_target: True

@@ -152,6 +152,33 @@ extremes:
     pencil: {n_rho: 6, n_z: 8, n_theta: 12, n_phi: 8}
     point: {n_r: 20}
 
+# The lobe model of the whole medium (`scatterlib model`, docs/lobe-model.md): a pencil sweep of
+# its own over g x albedo on one grid in transport mean free paths (lengths x sigma_t' =
+# 1 - albedo g), both lobe models fitted to the multiply scattered light (free axis, least
+# squares), the model built from the fits (results/model/lobe_model.h5) and checked by leaving
+# sweep points out and at test points outside the sweep (results/model/check/). Not part of the
+# default sweep: `snakemake --configfile config/model.yaml` runs it alone (about an hour on 2
+# cores).
+model:
+  enabled: false
+  g: [0.0, 0.3, 0.5, 0.7, 0.8, 0.9, 0.95]
+  albedo: [0.3, 0.5, 0.7, 0.9, 0.95, 0.99, 0.999]
+  # Photons per point, summed over its chunks (each chunk one job: spread over a cluster).
+  photons: 1_000_000
+  chunks: 2
+  # Tally grid in transport mean free paths (each simulation gets it divided by sigma_t');
+  # the angular bins are the pencil defaults (36 x 36).
+  grid: {rho_max: 6.0, z_min: -2.0, z_max: 10.0, n_rho: 12, n_z: 24}
+  # Escape radius in transport mean free paths (`--cutoff-radius` x 1/sigma_t').
+  cutoff_radius: 30.0
+  # Arguments of the model sweep's `scatterlib fit` calls.
+  fit_args: ["--models", "sg,de", "--variants", "free", "--mcmc", "none"]
+  # Points traced and fitted like the sweep's but kept out of the model, to test it between
+  # the sweep's points.
+  test_points:
+    - {g: 0.75, albedo: 0.97}
+    - {g: 0.6, albedo: 0.8}
+
 # Threads, memory (MB) and wall-time limit (minutes) of each rule's jobs. Locally, threads
 # share the cores given to snakemake; on SLURM they become --cpus-per-task, --mem and --time.
 # The sweep's steps first, then the studies' rules, each with an entry of its own.
@@ -171,6 +198,10 @@ resources:
   extremes_fit: {threads: 2, mem_mb: 4000, runtime: 60}
   # The three `scatterlib study` summaries (convergence, lobe errors, extremes).
   study: {threads: 1, mem_mb: 2000, runtime: 10}
+  # The lobe model: its sweep's simulations and fits, the build and the cross-validation.
+  model_simulate: {threads: 1, mem_mb: 2000, runtime: 60}
+  model_fit: {threads: 1, mem_mb: 2000, runtime: 30}
+  model_build: {threads: 1, mem_mb: 4000, runtime: 30}
 
 # The renderer (`scatterlib render`, docs/render.md): the master's report's scenes, each a file
 # examples/scenes/NAME.yaml (or `file`), rendered into results/render/NAME/image.h5 and a PNG

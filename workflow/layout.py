@@ -60,6 +60,13 @@ RESULTS = {
     "render_convergence_run": "render/convergence/run_t{seconds}.h5",
     "render_convergence_table": "render/convergence/study/render_convergence.csv",
     "render_convergence_figure": "render/convergence/study/render_convergence.png",
+    # The lobe model of the whole medium: its own pencil sweep on a grid in transport units,
+    # the model built from its fits, and the model's cross-validation.
+    "model_chunk": "model/sweep/g{g}_a{albedo}/chunks/chunk{chunk}.h5",
+    "model_sim": "model/sweep/g{g}_a{albedo}/sim.h5",
+    "model_fits": "model/sweep/g{g}_a{albedo}/fits.h5",
+    "model": "model/lobe_model.h5",
+    "model_check": "model/check",
 }
 
 # What each field may hold (the rules' wildcard constraints, regular expressions).
@@ -100,6 +107,11 @@ LOGS = {
     "render_convergence_reference": "render/convergence/reference",
     "render_convergence_run": "render/convergence/run_t{seconds}",
     "render_convergence_study": "render/convergence/study",
+    "model_simulate_chunk": "model/simulate/g{g}_a{albedo}/chunk{chunk}",
+    "model_merge": "model/merge/g{g}_a{albedo}",
+    "model_fit": "model/fit/g{g}_a{albedo}",
+    "model_build": "model/build",
+    "model_check": "model/check",
 }
 
 
@@ -180,3 +192,12 @@ def read_config(*files: str | Path) -> dict:
 def points(config: dict, scene: str) -> list[tuple[str, str]]:
     """(g, albedo) texts of every point of a scene of the sweep, in config order (g outer)."""
     return [(fmt(g), fmt(a)) for g in config[scene]["g"] for a in config[scene]["albedo"]]
+
+
+def model_points(config: dict, extra: bool = False) -> list[tuple[str, str]]:
+    """(g, albedo) texts of the lobe model's sweep (g outer), or with ``extra`` of its
+    test points (``model.test_points``, traced like the sweep but not in the model)."""
+    model = config["model"]
+    if extra:
+        return [(fmt(p["g"]), fmt(p["albedo"])) for p in model.get("test_points", [])]
+    return [(fmt(g), fmt(a)) for g in model["g"] for a in model["albedo"]]

@@ -26,6 +26,7 @@ COMMANDS = [
     "summarize",
     "study",
     "render",
+    "model",
 ]
 
 

@@ -46,6 +46,7 @@ __all__ = [
     "de_seed_from_internal",
     "de_internal_from_seed",
     "de_log_integral",
+    "de_mean_cosine",
     "logsumexp",
 ]
 
@@ -223,3 +224,18 @@ def de_log_integral(log_m, kappa, gamma):
     logf = np.where(w > 0, logf, -np.inf)
     flat = logf.reshape(logf.shape[:-2] + (-1,))
     return log_m + np.log(4.0 * np.pi) + logsumexp(flat, axis=-1)
+
+
+def de_mean_cosine(kappa, gamma):
+    """Mean cosine of a DE lobe about its axis, <p.omega> = 1 - <s^2> (the irradiance over
+    the fluence), on the panels of :func:`de_log_integral`; 0 at kappa = 0. Broadcasts."""
+    kappa, gamma = np.broadcast_arrays(np.asarray(kappa, float), np.asarray(gamma, float))
+    edges = _de_panels(kappa, gamma)
+    lo, hi = edges[..., :-1], edges[..., 1:]
+    half = 0.5 * (hi - lo)
+    s = (0.5 * (hi + lo))[..., None] + half[..., None] * _GL_X
+    w = half[..., None] * _GL_W
+    logf = -kappa[..., None, None] * s * exprel(gamma[..., None, None] * s)
+    logf = logf - np.max(logf, axis=(-2, -1), keepdims=True)
+    f = s * np.exp(logf) * w
+    return 1.0 - np.sum(f * s * s, axis=(-2, -1)) / np.sum(f, axis=(-2, -1))

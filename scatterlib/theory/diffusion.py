@@ -15,7 +15,9 @@ __all__ = [
     "diffusion_coefficient_moment",
     "diffusion_coefficient_deon",
     "diffusion_kernel",
+    "log_diffusion_kernel",
     "diffusion_kernel_flux",
+    "diffusion_flux_ratio",
     "fluence_diffusion",
 ]
 
@@ -41,20 +43,32 @@ def diffusion_coefficient_deon(albedo: float, g: float) -> float:
     return (2.0 * p.sigma_a + p.sigma_s_reduced) / (3.0 * p.sigma_t_reduced**2)
 
 
+def log_diffusion_kernel(r, D: float, sigma_a: float):
+    """log of the Green's function of D lap(phi) - sigma_a phi = -delta,
+    log(e^{-r/l}/(4 pi D r)) = -r/l - log(4 pi D r), l = sqrt(D/sigma_a): finite where the
+    kernel itself underflows (r/l > ~700).
+    """
+    r = as_positive(r)
+    return -r * np.sqrt(sigma_a / D) - np.log(4.0 * np.pi * D * r)
+
+
 def diffusion_kernel(r, D: float, sigma_a: float):
     """Green's function of D lap(phi) - sigma_a phi = -delta: e^{-r/l}/(4 pi D r), l = sqrt(D/sigma_a).
 
     Unit source: int sigma_a * kernel dV = 1 for any D.
     """
+    return np.exp(log_diffusion_kernel(r, D, sigma_a))
+
+
+def diffusion_flux_ratio(r, D: float, sigma_a: float):
+    """Radial vector irradiance over fluence of the kernel, -D (d phi/dr)/phi = D (1/r + 1/l)."""
     r = as_positive(r)
-    return np.exp(-r * np.sqrt(sigma_a / D)) / (4.0 * np.pi * D * r)
+    return D * (1.0 / r + np.sqrt(sigma_a / D))
 
 
 def diffusion_kernel_flux(r, D: float, sigma_a: float):
     """Radial vector irradiance -D d/dr of :func:`diffusion_kernel`: (1 + r/l) e^{-r/l}/(4 pi r^2)."""
-    r = as_positive(r)
-    x = r * np.sqrt(sigma_a / D)
-    return (1.0 + x) * np.exp(-x) / (4.0 * np.pi * r * r)
+    return diffusion_flux_ratio(r, D, sigma_a) * diffusion_kernel(r, D, sigma_a)
 
 
 def fluence_diffusion(r, albedo: float, g: float = 0.0):

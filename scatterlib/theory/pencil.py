@@ -18,13 +18,17 @@ the uncollided beam adds e^{-z} delta^2(rho) z_hat.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from scatterlib.theory._params import TheoryParameterError, reduced
 from scatterlib.theory.diffusion import (
     diffusion_coefficient_classical,
+    diffusion_flux_ratio,
     diffusion_kernel,
     diffusion_kernel_flux,
+    log_diffusion_kernel,
 )
 
 __all__ = [
@@ -32,6 +36,8 @@ __all__ = [
     "pencil_source_weight",
     "fluence_pencil_diffusion",
     "irradiance_pencil_diffusion",
+    "log_fluence_pencil_diffusion",
+    "irradiance_ratio_pencil_diffusion",
 ]
 
 
@@ -72,3 +78,21 @@ def irradiance_pencil_diffusion(rho, z, albedo: float, g: float):
     D = diffusion_coefficient_classical(albedo, g)
     mag = pencil_source_weight(albedo, g) * diffusion_kernel_flux(R, D, 1.0 - albedo)
     return mag * rho / R, mag * (z - zs) / R
+
+
+def log_fluence_pencil_diffusion(rho, z, albedo: float, g: float):
+    """log of :func:`fluence_pencil_diffusion`, finite where the fluence underflows."""
+    zs = pencil_source_depth(albedo, g)
+    _, _, R = _distance(rho, z, zs)
+    D = diffusion_coefficient_classical(albedo, g)
+    return math.log(pencil_source_weight(albedo, g)) + log_diffusion_kernel(R, D, 1.0 - albedo)
+
+
+def irradiance_ratio_pencil_diffusion(rho, z, albedo: float, g: float):
+    """(E_rho, E_z) / phi of the diffuse part: :func:`irradiance_pencil_diffusion` over
+    :func:`fluence_pencil_diffusion`, without their underflow far away."""
+    zs = pencil_source_depth(albedo, g)
+    rho, z, R = _distance(rho, z, zs)
+    D = diffusion_coefficient_classical(albedo, g)
+    ratio = diffusion_flux_ratio(R, D, 1.0 - albedo)
+    return ratio * rho / R, ratio * (z - zs) / R

@@ -79,6 +79,7 @@ LOBE_ERRORS = config["lobe_errors"]
 EXTREMES = config["extremes"]
 RESOURCES = config["resources"]
 RENDER = config["render"]
+MODEL = config.get("model", {"enabled": False})
 
 
 def res(step, key):
@@ -334,6 +335,59 @@ def extreme_runs(pattern, scenes, backends):
         albedo=[fmt(a) for a in EXTREMES["albedo"]],
         backend=backends,
     )
+
+
+# ---- the lobe model's sweep (workflow/rules/model.smk) ----
+
+
+def model_points(extra=False):
+    """(g, albedo) texts of the model's sweep, or with `extra` of its test points."""
+    return layout.model_points(config, extra)
+
+
+def model_sigma_tr(wildcards):
+    """sigma_t' = 1 - albedo g of a model point: transport mean free paths -> mfp."""
+    return 1.0 - float(wildcards.albedo) * float(wildcards.g)
+
+
+def model_chunk_photons(wildcards):
+    total, n, k = MODEL["photons"], MODEL["chunks"], int(wildcards.chunk)
+    return total // n + (1 if k < total % n else 0)
+
+
+def model_chunk_command(wildcards, output, threads):
+    """Chunk k of a model point: the model's grid and cut-off, given in transport mean free
+    paths, divided by sigma_t' (the order tallies are on: the fits need the multiple light)."""
+    scale = 1.0 / model_sigma_tr(wildcards)
+    grid = {f"grid.{k}": (v if k.startswith("n_") else fmt(v * scale))
+            for k, v in MODEL["grid"].items()}
+    return simulate_command(
+        output[0], threads, scene="pencil", g=wildcards.g, albedo=wildcards.albedo,
+        photons=model_chunk_photons(wildcards), chunk=wildcards.chunk, backend=BACKEND,
+        estimator=SIMULATE["estimator"], weighting=SIMULATE["weighting"],
+        batches=SIMULATE.get("batches"), cutoff_radius=MODEL["cutoff_radius"] * scale,
+        sets=grid,
+    )
+
+
+def model_chunk_files(wildcards):
+    return expand(rules.model_simulate_chunk.output[0], g=wildcards.g,
+                  albedo=wildcards.albedo, chunk=range(MODEL["chunks"]))
+
+
+def model_fit_files(extra=False):
+    return [expand(rules.model_fit.output[0], g=g, albedo=a)[0] for g, a in model_points(extra)]
+
+
+def model_sim_files(extra=False):
+    return [expand(rules.model_merge.output[0], g=g, albedo=a)[0] for g, a in model_points(extra)]
+
+
+def model_targets():
+    """The model file and its cross-validation, when `model.enabled`."""
+    if not MODEL["enabled"]:
+        return []
+    return [str(p) for p in rules.model_build.output] + [str(p) for p in rules.model_check.output]
 
 
 # ---- targets of `rule all` ----

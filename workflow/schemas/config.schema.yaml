@@ -348,6 +348,43 @@ properties:
             minItems: 2
             uniqueItems: true
             items: {type: number, exclusiveMinimum: 0}
+  model:
+    description: the lobe model of the whole medium (config/README.md).
+    type: object
+    additionalProperties: false
+    required: [enabled, g, albedo, photons, chunks, grid, cutoff_radius, fit_args]
+    properties:
+      enabled: {type: boolean}
+      g:
+        $ref: "#/$defs/g_list"
+        minItems: 2
+      albedo:
+        $ref: "#/$defs/albedo_list"
+        minItems: 2
+      photons: {type: integer, minimum: 1}
+      chunks: {type: integer, minimum: 1, maximum: 10000}
+      grid:
+        description: tally grid in transport mean free paths.
+        type: object
+        additionalProperties: false
+        required: [rho_max, z_min, z_max, n_rho, n_z]
+        properties:
+          rho_max: {type: number, exclusiveMinimum: 0}
+          z_min: {type: number, maximum: 0}
+          z_max: {type: number, exclusiveMinimum: 0}
+          n_rho: {type: integer, minimum: 2}
+          n_z: {type: integer, minimum: 2}
+      cutoff_radius:
+        description: escape radius in transport mean free paths.
+        type: number
+        exclusiveMinimum: 0
+      fit_args:
+        $ref: "#/$defs/extra_args"
+      test_points:
+        type: array
+        default: []
+        items:
+          $ref: "#/$defs/problem"
   resources:
     description: threads, memory and wall time per rule (used locally and by SLURM).
     type: object
@@ -380,4 +417,11 @@ properties:
         $ref: "#/$defs/resource"
       study:
         description: the `scatterlib study` summaries of the three studies.
+        $ref: "#/$defs/resource"
+      model_simulate:
+        $ref: "#/$defs/resource"
+      model_fit:
+        $ref: "#/$defs/resource"
+      model_build:
+        description: the lobe model's build and its cross-validation.
         $ref: "#/$defs/resource"

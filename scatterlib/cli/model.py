@@ -1,0 +1,149 @@
+"""``scatterlib model build|check|show``: the lobe model of the whole medium (docs/lobe-model.md)."""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import sys
+import time
+
+from scatterlib.errors import ScatterlibError
+
+HELP = "build, check or show the lobe model of the whole medium (lobe parameters over rho, z, g, albedo)"
+
+
+def register(subparsers):
+    p = subparsers.add_parser("model", help=HELP, description=HELP + ". See docs/lobe-model.md.")
+    sub = p.add_subparsers(dest="model_command", metavar="ACTION", parser_class=type(p))
+    sub.required = True
+
+    b = sub.add_parser("build", help="build lobe_model.h5 from the fits of a model sweep")
+    b.add_argument("fits", nargs="+", metavar="FITS.h5",
+                   help="fit files (scatterlib fit --variants free) of a full g x albedo grid, "
+                        "all on one grid in transport mfp")
+    b.add_argument("-o", "--output", required=True, metavar="MODEL.h5", help="the model file (written atomically)")
+    b.add_argument("--config-file", nargs="*", default=[], metavar="YAML",
+                   help="workflow config files, stored in the model as its provenance")
+    b.add_argument("-q", "--quiet", action="store_true", help="no progress on stderr")
+    b.set_defaults(func=run_build)
+
+    c = sub.add_parser("check", help="cross-validate a model: held-out sweep lines and test media")
+    c.add_argument("model", metavar="MODEL.h5", help="the model (scatterlib model build)")
+    c.add_argument("--fits", nargs="+", required=True, metavar="FITS.h5", help="the sweep's fit files")
+    c.add_argument("--sims", nargs="+", required=True, metavar="SIM.h5",
+                   help="the sweep's simulations, in the order of --fits")
+    c.add_argument("--test-fits", nargs="*", default=[], metavar="FITS.h5", help="fits of test media")
+    c.add_argument("--test-sims", nargs="*", default=[], metavar="SIM.h5",
+                   help="simulations of the test media, in the order of --test-fits")
+    c.add_argument("-o", "--output", required=True, metavar="DIR", help="folder of the table and figures")
+    c.add_argument("-q", "--quiet", action="store_true", help="no progress on stderr")
+    c.set_defaults(func=run_check)
+
+    s = sub.add_parser("show", help="describe a model file (default: the packaged model)")
+    s.add_argument("model", nargs="?", metavar="MODEL.h5", help="model file (default: the packaged one)")
+    s.set_defaults(func=run_show)
+
+
+def _say(args, msg):
+    if not args.quiet:
+        print(msg, file=sys.stderr, flush=True)
+
+
+def run_build(args) -> int:
+    from scatterlib.cli import unwind_on_sigterm
+    from scatterlib.lobes.lobemodel import LobeModel
+
+    unwind_on_sigterm()  # SIGTERM unwinds like Ctrl-C: the atomic writer leaves no file
+    t0 = time.perf_counter()
+    config = {}
+    for path in args.config_file:
+        try:
+            with open(path) as fh:
+                config[path] = fh.read()
+        except OSError as exc:
+            raise ScatterlibError(f"cannot read config file {path}: {exc.strerror}") from None
+    model = LobeModel.build(args.fits, attrs={"config_files": json.dumps(config)},
+                            progress=None if args.quiet else (lambda m: _say(args, m)))
+    model.save(args.output)
+    _say(args, f"model build: {args.output} ({os.path.getsize(args.output) / 1e6:.2f} MB) in "
+               f"{time.perf_counter() - t0:.1f} s")
+    return 0
+
+
+def _pairs(fits, sims, what):
+    if len(fits) != len(sims):
+        raise ScatterlibError(f"model check: {len(fits)} {what}fit files but {len(sims)} simulations")
+    return list(zip(fits, sims))
+
+
+def run_check(args) -> int:
+    from scatterlib import csvfile
+    from scatterlib.lobes import modelcheck as MC
+    from scatterlib.lobes import modelfigures
+    from scatterlib.lobes.fitfile import FitFile
+    from scatterlib.lobes.lobemodel import MODELS, LobeModel
+    from scatterlib.lobes.pipeline import read_simulation
+
+    from scatterlib.cli import unwind_on_sigterm
+
+    unwind_on_sigterm()
+    t0 = time.perf_counter()
+    model = LobeModel.load(args.model)
+    # everything goes to DIR.partial first, renamed to DIR at the end: no half-written folder
+    final = args.output.rstrip("/")
+    work = final + ".partial"
+    shutil.rmtree(work, ignore_errors=True)
+    os.makedirs(work)
+
+    def load(pairs):
+        out = []
+        for f, s in pairs:
+            ff = FitFile.open(f)
+            out.append((ff, read_simulation(s, "multiple"), MC.read_moments(s)))
+        return out
+
+    sweep = load(_pairs(args.fits, args.sims, ""))
+    tests = load(_pairs(args.test_fits, args.test_sims, "test "))
+    by_fits = {id(ff): (sim, mom) for ff, sim, mom in sweep + tests}
+    rows, maps = [], {}
+
+    def run(kind, mdl, items):
+        for ff, sim, mom in items:
+            for lobe in MODELS:
+                r = MC.check_medium(mdl, sim, mom, ff, lobe)
+                maps[(kind, r["g"], r["albedo"], lobe)] = r.pop("maps")
+                rows.append({"kind": kind, **r})
+            _say(args, f"model check: {kind} g {ff.source('g'):g} albedo {ff.source('albedo'):g}: "
+                       + ", ".join(f"{row['lobe']} chi2/dof {row['chi2_red_model']:.3g} (fit "
+                                   f"{row['chi2_red_fit']:.3g}), fluence {row['fluence_err_model']:.1%}"
+                                   for row in rows[-2:]))
+
+    run("in_model", model, sweep)
+    run("test", model, tests)
+    all_fits = [ff for ff, _, _ in sweep]
+    for kind, _value, keep, left in MC.held_out(all_fits):
+        reduced = LobeModel.build(keep)
+        run(kind, reduced, [(ff, *by_fits[id(ff)]) for ff in left])
+    table = os.path.join(work, "crossval.csv")
+    csvfile.write(table, MC.COLUMNS, rows,
+                  comment="lobe model against simulations, medians over the usable bins of each "
+                          "medium (docs/lobe-model.md, 'Cross-validation')")
+    for path in modelfigures.all_figures(model, sweep, tests, rows, maps, work):
+        _say(args, f"model check: wrote {os.path.basename(path)}")
+    if os.path.exists(final):
+        shutil.rmtree(final)
+    os.replace(work, final)
+    _say(args, f"model check: {final}/crossval.csv ({len(rows)} rows) in {time.perf_counter() - t0:.1f} s")
+    return 0
+
+
+def run_show(args) -> int:
+    from scatterlib.lobes.lobemodel import LobeModel
+
+    model = LobeModel.load(args.model)
+    print(model.describe())
+    for key in ("photons", "seed", "fit_settings"):
+        if key in model.attrs:
+            print(f"{key}: {model.attrs[key]}")
+    return 0
