@@ -70,3 +70,16 @@ render:
   convergence:
     reference_time: 6
     times: [0.5, 1, 2]
+
+# The lobe model's rules on a tiny sweep (2 x 2 media, one test medium, coarse grids): every
+# model rule runs; too few media for the held-out lines (they need an interior g or albedo).
+model:
+  enabled: true
+  g: [0.0, 0.9]
+  albedo: [0.5, 0.9]
+  photons: 20_000
+  chunks: 1
+  grid: {rho_max: 3.0, z_min: -1.0, z_max: 5.0, n_rho: 6, n_z: 12}
+  set: {grid.n_theta: 12, grid.n_phi: 12}
+  test_points:
+    - {g: 0.6, albedo: 0.8}

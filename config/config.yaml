@@ -171,6 +171,9 @@ model:
   grid: {rho_max: 6.0, z_min: -2.0, z_max: 10.0, n_rho: 12, n_z: 24}
   # Escape radius in transport mean free paths (`--cutoff-radius` x 1/sigma_t').
   cutoff_radius: 30.0
+  # Extra `scatterlib simulate --set key=value` overrides, verbatim (e.g. {grid.n_theta: 18});
+  # the grid above is the model's and is given in transport mfp.
+  set: {}
   # Arguments of the model sweep's `scatterlib fit` calls.
   fit_args: ["--models", "sg,de", "--variants", "free", "--mcmc", "none"]
   # Points traced and fitted like the sweep's but kept out of the model, to test it between

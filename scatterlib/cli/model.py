@@ -78,14 +78,8 @@ def _pairs(fits, sims, what):
 
 
 def run_check(args) -> int:
-    from scatterlib import csvfile
-    from scatterlib.lobes import modelcheck as MC
-    from scatterlib.lobes import modelfigures
-    from scatterlib.lobes.fitfile import FitFile
-    from scatterlib.lobes.lobemodel import MODELS, LobeModel
-    from scatterlib.lobes.pipeline import read_simulation
-
     from scatterlib.cli import unwind_on_sigterm
+    from scatterlib.lobes.lobemodel import LobeModel
 
     unwind_on_sigterm()
     t0 = time.perf_counter()
@@ -95,6 +89,22 @@ def run_check(args) -> int:
     work = final + ".partial"
     shutil.rmtree(work, ignore_errors=True)
     os.makedirs(work)
+
+    try:
+        _check(args, model, work, final, t0)
+    except BaseException:
+        shutil.rmtree(work, ignore_errors=True)
+        raise
+    return 0
+
+
+def _check(args, model, work, final, t0):
+    from scatterlib import csvfile
+    from scatterlib.lobes import modelcheck as MC
+    from scatterlib.lobes import modelfigures
+    from scatterlib.lobes.fitfile import FitFile
+    from scatterlib.lobes.lobemodel import MODELS, LobeModel
+    from scatterlib.lobes.pipeline import read_simulation
 
     def load(pairs):
         out = []
@@ -135,7 +145,6 @@ def run_check(args) -> int:
         shutil.rmtree(final)
     os.replace(work, final)
     _say(args, f"model check: {final}/crossval.csv ({len(rows)} rows) in {time.perf_counter() - t0:.1f} s")
-    return 0
 
 
 def run_show(args) -> int:

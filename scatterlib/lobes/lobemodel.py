@@ -316,10 +316,11 @@ class LobeModel:
                                      f"{points[key].path} and {ff.path}")
             for m in MODELS:
                 if not ff.has(m, "free"):
-                    raise LobeModelError(f"{ff.path}: no free-axis {m} fit (fit with --variants free)")
+                    raise LobeModelError(f"{ff.path}: no free-axis {m} fit (the model needs both lobe "
+                                         "models fitted with the free axis)")
             if ff.light != "multiple":
                 raise LobeModelError(f"{ff.path}: fitted to the {ff.light} light; the model "
-                                     "needs the multiply scattered light (--light multiple)")
+                                     "needs fits of the multiply scattered light")
             points[key] = ff
         gs = np.array(sorted({k[0] for k in points}))
         albedos = np.array(sorted({k[1] for k in points}))
@@ -427,8 +428,8 @@ class LobeModel:
             with resources.as_file(ref) as p:
                 if not Path(p).exists():
                     raise LobeModelError("this scatterlib has no packaged lobe model "
-                                         f"(scatterlib/data/{PACKAGED}); build one with "
-                                         "`snakemake --configfile config/model.yaml`")
+                                         f"(scatterlib/data/{PACKAGED}); build one with the "
+                                         "workflow's config/model.yaml (docs/lobe-model.md)")
                 return cls.load(str(p))
         try:
             with h5py.File(path, "r") as f:

@@ -251,9 +251,12 @@ def fit(
     cov, degenerate = covariance_from_jacobian(Jw)
     if degenerate:
         status |= FL.DEGENERATE
-    finite = np.isfinite(lo) & np.isfinite(hi)
-    tol = 1e-5 * np.where(finite, hi - lo, 1.0)
-    if np.any(finite & ((x - lo < tol) | (hi - x < tol))):
+    # at a bound: within 1e-5 of it, relative to the bound's size (at least 1). Not relative to
+    # the range: kappa's [0, 1e5] would make every kappa < 1 (broad lobes) "at a bound".
+    with np.errstate(invalid="ignore"):
+        near_lo = np.isfinite(lo) & (x - lo < 1e-5 * np.maximum(1.0, np.abs(lo)))
+        near_hi = np.isfinite(hi) & (hi - x < 1e-5 * np.maximum(1.0, np.abs(hi)))
+    if np.any(near_lo | near_hi):
         status |= FL.AT_BOUND
     if spec.variant == "free":
         x = x.copy()

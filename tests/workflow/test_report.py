@@ -28,7 +28,7 @@ from tests.workflow.test_workflow import CI, DEFAULT, ROOT, layout
 RULES = sorted((ROOT / "workflow" / "rules").glob("*.smk"))
 CAPTIONS = sorted((ROOT / "workflow" / "report").glob("*.rst"))
 CATEGORIES = {"Lobe fits", "Validation (point source)", "Validation (pencil beam)",
-              "Summary across the sweep", "Convergence and extreme cases", "Renderer"}
+              "Summary across the sweep", "Convergence and extreme cases", "Renderer", "Lobe model"}
 STUDY_RULES = {"convergence_study", "lobe_error_study", "extremes_study"}
 
 

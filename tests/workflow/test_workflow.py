@@ -98,8 +98,16 @@ def expected_counts(config) -> dict[str, int]:
         "render_convergence_reference": 1,
         "render_convergence_run": len(config["render"]["convergence"]["times"]),
         "render_convergence_study": 1,
+        # the lobe model, when enabled: its sweep and test media, the build, the check
+        **(model_counts(config["model"]) if config["model"]["enabled"] else {}),
         "all": 1,
     }
+
+
+def model_counts(model) -> dict[str, int]:
+    n = len(model["g"]) * len(model["albedo"]) + len(model.get("test_points", []))
+    return {"model_simulate_chunk": n * model["chunks"], "model_merge": n, "model_fit": n,
+            "model_build": 1, "model_check": 1}
 
 
 @pytest.mark.parametrize("configs", [[DEFAULT], [DEFAULT, CI]], ids=["default", "ci"])
@@ -153,20 +161,46 @@ def test_simulate_commands_are_quoted(tmp_path):
     assert status == 0, out
     calls = [shlex.split(line.split(": ", 1)[1]) for line in out.splitlines()
              if line.startswith("Shell command: ") and "scatterlib simulate" in line]
-    assert len(calls) == 2 + 1 + 20 + 2 + 24  # chunks, convergence, lobe errors, extremes
+    ci = layout.read_config(DEFAULT, CI)["model"]
+    n_model = len(ci["g"]) * len(ci["albedo"]) + len(ci["test_points"])
+    assert len(calls) == 2 + 1 + 20 + 2 + 24 + n_model  # chunks, convergence, lobe errors, extremes, model
     for argv in calls:
         argv = argv[argv.index("scatterlib"):argv.index(">")]
         assert argv[1] == "simulate"
         assert Path(argv[argv.index("-o") + 1]).is_relative_to(outdir), argv
         assert {"--scene", "--photons", "--seed", "--backend", "--threads", "-o"} <= set(argv)
     # the sweep's chunks (the timed convergence runs pass --chunk too: the repeat's stream)
-    chunks = [a for a in calls if "/chunks/" in a[a.index("-o") + 1]]
+    chunks = [a for a in calls if "/chunks/" in a[a.index("-o") + 1] and "/model/" not in a[a.index("-o") + 1]]
     pencil = [a for a in chunks if a[a.index("--scene") + 1] == "pencil"]
     assert len(pencil) == 2
     for argv in pencil:
         assert argv[argv.index("--config") + 1] == str(scene)
         assert "--g=-0.5" in argv and "include_uncollided=true" in argv
     assert sorted(int(a[a.index("--photons") + 1]) for a in pencil) == [50, 51]
+
+
+def test_model_sweep_is_in_transport_units():
+    """config/model.yaml runs the model's sweep and nothing else; each of its simulations gets
+    the model's grid and cut-off, given in transport mfp, divided by sigma_t' = 1 - albedo g,
+    so that every medium's bins are the same nodes in transport mfp."""
+    model_yaml = ROOT / "config" / "model.yaml"
+    status, out = snakemake("-n", "-p", "--forceall", "--configfile", DEFAULT, model_yaml)
+    assert status == 0, out
+    config = layout.read_config(DEFAULT, model_yaml)
+    model = config["model"]
+    assert set(job_counts(out)) == {*model_counts(model), "all", "total"}
+    calls = [shlex.split(line.split(": ", 1)[1]) for line in out.splitlines()
+             if line.startswith("Shell command: ") and "scatterlib simulate" in line]
+    assert len(calls) == model_counts(model)["model_simulate_chunk"]
+    for argv in calls:
+        g = float(next(a for a in argv if a.startswith("--g=")).split("=")[1])
+        albedo = float(next(a for a in argv if a.startswith("--albedo=")).split("=")[1])
+        st = 1 - albedo * g
+        sets = dict(argv[k + 1].split("=") for k, a in enumerate(argv) if a == "--set")
+        for key in ("rho_max", "z_min", "z_max"):
+            assert float(sets[f"grid.{key}"]) * st == pytest.approx(model["grid"][key], rel=1e-9)
+        assert int(sets["grid.n_rho"]) == model["grid"]["n_rho"]
+        assert float(argv[argv.index("--cutoff-radius") + 1]) * st == pytest.approx(model["cutoff_radius"])
 
 
 @pytest.mark.parametrize("configs", [[DEFAULT], [DEFAULT, CI]], ids=["default", "ci"])

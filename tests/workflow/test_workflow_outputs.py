@@ -13,6 +13,7 @@ xarray and holds only finite numbers; every figure folder holds PNGs; the report
 
 from __future__ import annotations
 
+import json
 import os
 import subprocess
 import sys
@@ -201,6 +202,8 @@ def test_report_embeds_every_figure(outdir, paths, config):
                     for name, scene in render["scenes"].items() if scene["enabled"]]
         if render["convergence"]["enabled"]:
             figures.append((Path(paths.result("render_convergence_figure")), "render_convergence_study"))
+    if config["model"]["enabled"]:  # the lobe model's cross-validation figures
+        figures += [(f, "model_check") for f in Path(paths.result("model_check")).glob("*.png")]
     assert {rule for _, rule in figures} == {rule for rule, _, _ in DECLARATIONS}, "a figure rule is missing"
     listed = {f for sub in categories.values() for files in sub.values() for f in files}
     for fig, rule in figures:
@@ -274,3 +277,37 @@ def test_render_outputs(paths, config):
         assert all(np.isfinite(float(r["rms_error"])) and float(r["rms_predicted"]) > 0
                    for r in rows)
         assert Path(paths.result("render_convergence_figure")).stat().st_size > 10_000
+
+
+def test_model_outputs(paths, config):
+    """The lobe model built by the workflow: it loads, covers the sweep's media, carries its
+    provenance, evaluates finitely; its cross-validation has a row per medium and lobe model
+    (the sweep's, the test media's and the held-out ones) with finite numbers, and its figures."""
+    import csv
+
+    from scatterlib.lobes.lobemodel import LobeModel
+
+    model_cfg = config["model"]
+    if not model_cfg["enabled"]:
+        return
+    model = LobeModel.load(paths.result("model"))
+    assert model.g.tolist() == sorted(model_cfg["g"]) and model.albedo.tolist() == sorted(model_cfg["albedo"])
+    assert "config/config.yaml" in model.attrs["config_files"]
+    photons = json.loads(model.attrs["photons"])
+    assert set(photons.values()) == {model_cfg["photons"]}
+    g, a = model.g[-1], model.albedo[0]
+    for lobe in ("sg", "de"):
+        assert np.all(np.isfinite(model.fluence([0.0, 1.0, 50.0], [-1.0, 1.0, 3.0], g, a, lobe, single=False)))
+    check = Path(paths.result("model_check"))
+    rows = list(csv.DictReader(line for line in open(check / "crossval.csv") if not line.startswith("#")))
+    n_media = len(model_cfg["g"]) * len(model_cfg["albedo"])
+    kinds = {}
+    for r in rows:
+        kinds[r["kind"]] = kinds.get(r["kind"], 0) + 1
+        assert np.isfinite(float(r["chi2_red_model"])) and np.isfinite(float(r["fluence_err_model"])), r
+    assert kinds["in_model"] == 2 * n_media
+    assert kinds.get("test", 0) == 2 * len(model_cfg.get("test_points", []))
+    interior = (len(model_cfg["g"]) - 2) * len(model_cfg["albedo"]) + (len(model_cfg["albedo"]) - 2) * len(model_cfg["g"])
+    assert kinds.get("leave_g_out", 0) + kinds.get("leave_albedo_out", 0) == 2 * interior
+    for name in ("parameters_space", "parameters_medium", "crossval"):
+        assert (check / f"{name}.png").stat().st_size > 10_000, name

@@ -361,6 +361,7 @@ def model_chunk_command(wildcards, output, threads):
     scale = 1.0 / model_sigma_tr(wildcards)
     grid = {f"grid.{k}": (v if k.startswith("n_") else fmt(v * scale))
             for k, v in MODEL["grid"].items()}
+    grid.update(MODEL.get("set", {}))
     return simulate_command(
         output[0], threads, scene="pencil", g=wildcards.g, albedo=wildcards.albedo,
         photons=model_chunk_photons(wildcards), chunk=wildcards.chunk, backend=BACKEND,

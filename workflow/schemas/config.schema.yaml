@@ -378,6 +378,12 @@ properties:
         description: escape radius in transport mean free paths.
         type: number
         exclusiveMinimum: 0
+      set:
+        description: extra `--set key=value` overrides of the model sweep's simulations.
+        type: object
+        default: {}
+        additionalProperties:
+          type: [string, number, boolean]
       fit_args:
         $ref: "#/$defs/extra_args"
       test_points:
