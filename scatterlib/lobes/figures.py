@@ -392,8 +392,10 @@ def fig_mcmc(ctx, outdir, paths, variant="fixed"):
                          LogNorm(1.0 / lim, lim), bad)
             axes[2 * r + 1, c].set_title(f"{model.upper()} {name}: MCMC half-width / LSQ error", fontsize=9)
         nb, nbad = int(ran.sum()), int((ran & bad).sum())
-        axes[2 * r, 0].text(0.02, 0.98, f"{nb} bin{'s' if nb != 1 else ''}, {nbad} not converged (x)", transform=axes[2 * r, 0].transAxes,
-                            va="top", fontsize=8)
+        # in the first panel's title, not over its data
+        first = axes[2 * r, 0]
+        first.set_title(f"{first.get_title()}\n{nb} bin{'s' if nb != 1 else ''}, {nbad} not converged (x)",
+                        fontsize=9)
     fig.suptitle(f"MCMC uncertainties ({variant} axis) at the bins where emcee ran (others blank); "
                  "ratio colour scale centred on 1", fontsize=10)
     fig.tight_layout(rect=(0, 0, 1, 0.985))

@@ -94,14 +94,16 @@ def medium_figure(model, sweep, folder):
 
 
 def crossval_figure(model, rows, folder):
-    """Maps over (g, albedo) of the model's chi^2/dof over the per-bin fit's (in the model, g
-    left out, albedo left out) and of its median fluence error with g left out."""
+    """Maps over (g, albedo): the per-bin fits' chi^2/dof (the baseline), the model's chi^2/dof
+    over the fit's with g and with albedo left out, the model's median fluence error with g
+    left out, and the fits' own fluence error."""
     plt = pyplot()
-    panels = [("in_model", "chi2_ratio", "chi2 model / fit, in the model"),
+    panels = [("in_model", "chi2_red_fit", "chi2/dof of the per-bin fits"),
               ("leave_g_out", "chi2_ratio", "chi2 model / fit, g left out"),
               ("leave_albedo_out", "chi2_ratio", "chi2 model / fit, albedo left out"),
-              ("leave_g_out", "fluence_err_model", "|fluence error|, g left out")]
-    fig, axes = plt.subplots(2, len(panels), figsize=(4.0 * len(panels), 7.6), squeeze=False,
+              ("leave_g_out", "fluence_err_model", "|fluence error|, g left out"),
+              ("in_model", "fluence_err_fit", "|fluence error| of the per-bin fits")]
+    fig, axes = plt.subplots(2, len(panels), figsize=(3.9 * len(panels), 7.6), squeeze=False,
                              constrained_layout=True)
     gi = {float(g): k for k, g in enumerate(model.g)}
     ai = {float(a): k for k, a in enumerate(model.albedo)}
@@ -112,7 +114,7 @@ def crossval_figure(model, rows, folder):
                 if r["kind"] == kind and r["lobe"] == lobe and r["g"] in gi and r["albedo"] in ai:
                     grid[gi[r["g"]], ai[r["albedo"]]] = r[key]
             ax = axes[row, col]
-            log = key == "chi2_ratio"
+            log = key.startswith("chi2")
             shown = np.log10(grid) if log else grid
             im = ax.imshow(shown, origin="lower", aspect="auto", cmap="magma_r")
             for (a, b), v in np.ndenumerate(grid):
@@ -129,7 +131,7 @@ def crossval_figure(model, rows, folder):
     if tests:
         text = "; ".join(f"{LOBE_NAMES[r['lobe']]} g {r['g']:g} a {r['albedo']:g}: chi2 ratio "
                          f"{r['chi2_ratio']:.2g}, fluence {r['fluence_err_model']:.1%}" for r in tests)
-        fig.text(0.5, 0.005, "test media (in no sweep): " + text, ha="center", fontsize=7, wrap=True)
+        fig.text(0.5, -0.03, "test media (in no sweep): " + text, ha="center", fontsize=8, wrap=True)
     fig.suptitle("Cross-validation of the lobe model (medians over each medium's usable bins)", fontsize=10)
     return save_figure(fig, os.path.join(folder, "crossval"))
 
