@@ -8,7 +8,10 @@ homogeneous medium from a radiance field of the pencil beam in an infinite mediu
   crosses it in one segment) with an index-matched boundary (no refraction of the beam or
   the camera rays), and no opaque surfaces or area lights;
 * one medium, albedo < 1 in every channel where the field is diffusion (its diffusion length
-  is infinite at albedo 1).
+  is infinite at albedo 1);
+* for a field of the multiply scattered light only (orders 2+: the lobe fields sg and de),
+  ``gather: point``; for a field read from a model (sg, de), a model file that can be read and
+  covers the medium's (g, albedo) in every channel (the lobe model does not extrapolate).
 
 The camera and the beams' origins may be inside the container. Each failure is one line
 (``integrator: ...``).
@@ -61,6 +64,7 @@ def check_model_scene(scene) -> None:
     if scene.integrator.field == "diffusion" and np.any(med.albedo >= 1.0):
         raise SceneError(f"media.{s.interior}: the diffusion field needs albedo < 1 in every "
                          f"channel (sigma_a > 0), got {med.albedo.tolist()}")
+    _check_field(scene, s.interior, med)
     if scene.integrator.gather == "point" and not _camera_inside(scene.camera, s):
         raise SceneError("integrator.gather: 'point' reads the field at the camera, which must "
                          "be inside the medium (orthographic: its whole image plane); use "
@@ -68,6 +72,33 @@ def check_model_scene(scene) -> None:
     if np.any(med.sigma_t <= 0.0):
         raise SceneError(f"media.{s.interior}: the model integrator needs sigma_t > 0 in every "
                          f"channel")
+
+
+def _check_field(scene, name: str, med) -> None:
+    """The field's orders against the gather; a model-read field's model and range."""
+    from scatterlib.errors import ScatterlibError
+    from scatterlib.theory.beamfield import field_class
+
+    integ = scene.integrator
+    cls = field_class(integ.field)
+    if cls.orders == "2+" and integ.gather != "point":
+        raise SceneError(f"integrator.gather: the {integ.field} field holds the multiply "
+                         f"scattered light only and has no in-scattering integral; use gather "
+                         f"'point' (camera inside the medium)")
+    if not cls.uses_model:
+        return
+    from scatterlib.lobes.field import load_model
+
+    try:
+        model = load_model(integ.model)
+    except ScatterlibError as exc:
+        key = "model" if integ.model is not None else "field"
+        raise SceneError(f"integrator.{key}: {exc}") from None
+    for c in range(3):
+        try:
+            model.check_medium(float(med.g[c]), float(med.albedo[c]))
+        except ScatterlibError as exc:
+            raise SceneError(f"media.{name}: the {integ.field} field: {exc}") from None
 
 
 def _camera_inside(cam, shape) -> bool:

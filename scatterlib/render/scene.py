@@ -29,7 +29,7 @@ from scatterlib.render.shapes import Shape, parse_shape
 INTEGRATORS = ("path", "light", "auto", "model")
 _TOP_KEYS = {"unit", "camera", "media", "shapes", "lights", "integrator"}
 _INTEGRATOR_KEYS = {"type", "rr_depth", "batches", "max_scatter"}
-_MODEL_KEYS = {"type", "field", "gather", "samples", "nodes"}
+_MODEL_KEYS = {"type", "field", "model", "gather", "samples", "nodes"}
 SHAPE_CODES = {"halfspace": L.SHAPE_HALFSPACE, "slab": L.SHAPE_SLAB, "sphere": L.SHAPE_SPHERE,
                "box": L.SHAPE_BOX, "rectangle": L.SHAPE_RECT, "mesh": L.SHAPE_MESH}
 
@@ -44,11 +44,17 @@ class Integrator:
     samples: int = 1          # model: samples x samples rays per pixel
     nodes: int = 24           # model: Gauss-Legendre nodes per side of the closest approach
     max_scatter: int | None = None  # path/light: at most N scattering events (None: no cap)
+    model: str | None = None  # model, lobe fields: the model file (absolute; None: packaged)
 
     def to_dict(self) -> dict:
         if self.type == "model":
-            return {"type": self.type, "field": self.field, "gather": self.gather,
-                    "samples": self.samples, "nodes": self.nodes}
+            from scatterlib.theory.beamfield import field_class
+
+            d = {"type": self.type, "field": self.field, "gather": self.gather,
+                 "samples": self.samples, "nodes": self.nodes}
+            if field_class(self.field).uses_model:
+                d["model"] = self.model
+            return d
         return {"type": self.type, "rr_depth": self.rr_depth, "batches": self.batches,
                 "max_scatter": self.max_scatter}
 
@@ -134,7 +140,7 @@ def _parse(data, path: str, base: Path) -> Scene:
     lights = [parse_light(i, lt, loc("lights", i)) for i, lt in enumerate(lights_d)]
     if sum(lt.type == "environment" for lt in lights) > 1:
         raise SceneError("lights: at most one environment light")
-    integ = _parse_integrator(data.get("integrator", {}) or {})
+    integ = _parse_integrator(data.get("integrator", {}) or {}, base)
     scene = Scene(unit, cam, media, shapes, lights, integ, path=path)
     from scatterlib.render.integrators.auto import assign_lights
 
@@ -150,16 +156,26 @@ def _parse(data, path: str, base: Path) -> Scene:
     return scene
 
 
-def _parse_integrator(data) -> Integrator:
+def _parse_integrator(data, base: Path) -> Integrator:
     idata = mapping(data, "integrator")
     typ = choice(idata, "type", "integrator", INTEGRATORS, "auto", what="integrator")
     if typ == "model":
         from scatterlib.render.integrators.model import GATHERS
-        from scatterlib.theory.beamfield import FIELDS
+        from scatterlib.theory.beamfield import FIELDS, field_class
 
         check_keys(idata, _MODEL_KEYS, "integrator")
-        return Integrator(typ, field=choice(idata, "field", "integrator", FIELDS, "diffusion",
-                                            what="field"),
+        name = choice(idata, "field", "integrator", FIELDS, "diffusion", what="field")
+        model = idata.get("model")
+        if model is not None:
+            if not field_class(name).uses_model:
+                users = sorted(k for k in FIELDS if field_class(k).uses_model)
+                raise SceneError(f"integrator.model: the {name} field reads no model (only "
+                                 f"the fields {', '.join(users)} do)")
+            if not isinstance(model, str) or not model:
+                raise SceneError(f"integrator.model: must be a file path, got {model!r}")
+            # relative to the scene file's folder, like every path in a scene file
+            model = str(Path(model) if Path(model).is_absolute() else (base / model).resolve())
+        return Integrator(typ, field=name, model=model,
                           gather=choice(idata, "gather", "integrator", GATHERS, "ray",
                                         what="gather"),
                           samples=integer(idata, "samples", "integrator", 1, minimum=1),

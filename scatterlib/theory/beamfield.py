@@ -6,8 +6,10 @@ free paths, L in mfp^-2 sr^-1), at positions x = (x, y, z) and directions omega 
 wz) (unit vectors, the direction the light travels) in the beam's frame. Arguments are numpy
 arrays that broadcast against each other. The renderer's model integrator
 (:mod:`scatterlib.render.integrators.model`) scales lengths by each channel's sigma_t and
-gathers the field along camera rays; anything that has these methods can be plugged in (the
-lobe models of :mod:`scatterlib.lobes` are meant to be the next field).
+gathers the field along camera rays; anything that has these methods can be plugged in. The
+lobe model of the whole medium is a field too (``sg``, ``de``:
+:mod:`scatterlib.lobes.field`), registered here by name and imported when first made (it
+builds on :class:`BeamField`; this module does not import it).
 
 Each field says which scattering orders it holds (``orders``):
 
@@ -37,7 +39,7 @@ import numpy as np
 from scatterlib.theory._params import TheoryParameterError, check_albedo_g
 from scatterlib.theory.pencil import fluence_pencil_diffusion, irradiance_pencil_diffusion
 
-__all__ = ["BeamField", "DiffusionField", "NoField", "FIELDS", "make_field"]
+__all__ = ["BeamField", "DiffusionField", "NoField", "FIELDS", "field_class", "make_field"]
 
 FOUR_PI = 4.0 * math.pi
 
@@ -49,10 +51,12 @@ class BeamField:
         name: the field's name in scene files.
         orders: ``"1+"``, ``"2+"`` or ``"none"`` (module docstring).
         albedo, g: the medium (single-scattering albedo, Henyey-Greenstein anisotropy).
+        uses_model: the field is read from a model file (its constructor takes ``model``).
     """
 
     name = ""
     orders = "none"
+    uses_model = False
 
     def __init__(self, albedo: float, g: float):
         self.albedo, self.g = check_albedo_g(albedo, g)
@@ -122,18 +126,49 @@ class DiffusionField(BeamField):
         return (phi + 3.0 * self.g * e_w) / FOUR_PI
 
 
-FIELDS = {"diffusion": DiffusionField, "single": NoField}
+# name -> class, or "module:attribute" of a field defined elsewhere (imported on first use:
+# the lobe fields import this module, so this module must not import them)
+FIELDS = {"diffusion": DiffusionField, "single": NoField,
+          "sg": "scatterlib.lobes.field:SGField", "de": "scatterlib.lobes.field:DEField"}
 
 
-def make_field(name: str, albedo: float, g: float) -> BeamField:
-    """The field ``name`` (a key of :data:`FIELDS`) for one medium.
+def field_class(name: str) -> type[BeamField]:
+    """The class of the field ``name`` (a key of :data:`FIELDS`).
 
     Raises:
-        TheoryParameterError: unknown name, or albedo / g out of range.
+        TheoryParameterError: unknown name.
     """
     try:
         cls = FIELDS[name]
     except KeyError:
         raise TheoryParameterError(f"unknown beam field {name!r}; known: "
                                    f"{', '.join(sorted(FIELDS))}") from None
+    if isinstance(cls, str):
+        import importlib
+
+        module, attr = cls.split(":")
+        cls = getattr(importlib.import_module(module), attr)
+    return cls
+
+
+def make_field(name: str, albedo: float, g: float, model=None) -> BeamField:
+    """The field ``name`` (a key of :data:`FIELDS`) for one medium.
+
+    Args:
+        name: the field's name in scene files.
+        albedo, g: the medium.
+        model: for fields read from a model (``uses_model``: the lobe fields): a model file's
+            path, a loaded model, or None for the model shipped with scatterlib; must be None
+            for the other fields.
+
+    Raises:
+        TheoryParameterError: unknown name, albedo / g out of range, a model given to a field
+            that reads none.
+        ScatterlibError: (lobe fields) the model cannot be read or does not cover the medium.
+    """
+    cls = field_class(name)
+    if cls.uses_model:
+        return cls(albedo, g, model=model)
+    if model is not None:
+        raise TheoryParameterError(f"the {name} field reads no model (got model {model!r})")
     return cls(albedo, g)

@@ -50,7 +50,7 @@ BAD = [
                                           "bsdf": {"diffuse": 0.5}}]),
      "shapes[1] (rectangle): the model integrator renders one homogeneous medium alone"),
     (scene_with(integrator={"type": "model", "field": "grosjean"}),
-     "integrator.field: unknown field 'grosjean'; known: diffusion, single"),
+     "integrator.field: unknown field 'grosjean'; known: de, diffusion, sg, single"),
     (scene_with(integrator={"type": "model", "gather": "line"}),
      "integrator.gather: unknown gather 'line'"),
     (scene_with(integrator={"type": "model", "rr_depth": 3}), "integrator.rr_depth: unknown key"),

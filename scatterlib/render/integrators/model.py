@@ -1,5 +1,5 @@
 """Model integrator: beams in one homogeneous medium rendered from a radiance field, without
-random walks (``integrator: {type: model, field: diffusion | single, ...}``).
+random walks (``integrator: {type: model, field: diffusion | single | sg | de, ...}``).
 
 For every beam the medium is taken as infinite (the field of
 :mod:`scatterlib.theory.beamfield`, a pencil entering at the beam's entry point along its
@@ -262,7 +262,7 @@ def render_model(scene, pk, progress=None):
         add_single = integ.gather == "ray" or field_single
         fields = {}
         for chans, st, alb, g in channels(medium):
-            fields[tuple(chans)] = (make_field(integ.field, alb, g), st)
+            fields[tuple(chans)] = (make_field(integ.field, alb, g, model=integ.model), st)
         if any(f.orders == "2+" for f, _ in fields.values()):
             add_single = True
             if integ.gather == "ray":
