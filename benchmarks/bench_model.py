@@ -1,10 +1,12 @@
 """Speed of the model integrator: one 512 x 512 render per scene and field (after a warm-up
 render that compiles or loads the numba kernels).
 
-    python benchmarks/bench_model.py [--resolution 512] [--samples 1]
+    python benchmarks/bench_model.py [--resolution 512] [--samples 1] [--lobe-model PATH]
 
-Prints the seconds per render; the target is under a minute for 512 x 512 on a 2-core
-machine.
+Fields diffusion and single (gather ray) in both example scenes; the lobe fields sg and de
+(gather point, reading ``--lobe-model``, default the packaged model) where the camera is
+inside the medium (the fog). Prints the seconds per render; the target is under a minute for
+512 x 512 on a 2-core machine.
 """
 
 from __future__ import annotations
@@ -26,21 +28,35 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--resolution", type=int, default=512)
     ap.add_argument("--samples", type=int, default=1)
+    ap.add_argument("--lobe-model", default=None,
+                    help="lobe model file for the fields sg and de (default: the packaged one)")
     args = ap.parse_args()
+    lobe_model = str(Path(args.lobe_model).resolve()) if args.lobe_model else None
     for name in ("model_fog_beam", "model_halfspace_beam"):
         path = ROOT / "examples" / "scenes" / f"{name}.yaml"
         d = yaml.safe_load(path.read_text())
         d["camera"]["resolution"] = [args.resolution, args.resolution]
-        for field in ("diffusion", "single"):
-            d["integrator"] = {"type": "model", "field": field, "samples": args.samples}
+        runs = [{"field": "diffusion"}, {"field": "single"}]
+        if parse_scene(d, path=str(path)).container_at(d["camera"]["position"]) is not None:
+            runs += [{"field": f, "gather": "point", "model": lobe_model} for f in ("sg", "de")]
+        for run in runs:
+            d["integrator"] = {"type": "model", "samples": args.samples,
+                               **{k: v for k, v in run.items() if v is not None}}
             sc = parse_scene(d, path=str(path))
-            render(parse_scene(dict(d, camera=dict(d["camera"], resolution=[8, 8]))))
+            render(parse_scene(dict(d, camera=dict(d["camera"], resolution=[8, 8])),
+                               path=str(path)))
             t0 = time.perf_counter()
             render(sc)
             sec = time.perf_counter() - t0
-            print(f"{name} {field} {args.resolution}x{args.resolution} samples "
-                  f"{args.samples}: {sec:.2f} s")
+            print(f"{name} {run['field']} ({run.get('gather', 'ray')}) "
+                  f"{args.resolution}x{args.resolution} samples {args.samples}: {sec:.2f} s")
 
 
 if __name__ == "__main__":
-    main()
+    from scatterlib.errors import ScatterlibError
+
+    try:
+        main()
+    except ScatterlibError as exc:
+        print(f"scatterlib: error: {exc}", file=sys.stderr)
+        sys.exit(2)

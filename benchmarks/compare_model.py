@@ -1,11 +1,13 @@
 """The model integrator against the light tracer: errors, render times, side-by-side figures.
 
     python benchmarks/compare_model.py --out-dir DIR [--gt-time 240] [--lt-times 15,60]
+        [--lobe-model PATH]
 
 Per scene (examples/scenes/model_fog_beam.yaml, model_halfspace_beam.yaml) and method
-(model fields diffusion and single, gather ray; diffusion gather point where the camera is
-inside the medium): the relative RMS pixel error against a long light-tracer render (ground
-truth, its noise subtracted and printed), the error of the radial profile around the
+(model fields diffusion and single, gather ray; where the camera is inside the medium also
+the lobe fields sg and de and diffusion, gather point; the lobe fields read ``--lobe-model``,
+default the packaged model): the relative RMS pixel error against a long light-tracer render
+(ground truth, its noise subtracted and printed), the error of the radial profile around the
 image of the beam's entry point, the render time; and the light tracer's time to reach
 each method's error (its error, measured at two render times against the ground truth,
 falls as 1/sqrt(time)). Green channel (the media are grey). Writes DIR/SCENE_compare.png
@@ -39,7 +41,7 @@ SCENES = ["model_fog_beam", "model_halfspace_beam"]
 def load(name: str, integrator: dict):
     path = ROOT / "examples" / "scenes" / f"{name}.yaml"
     d = yaml.safe_load(path.read_text())
-    d["integrator"] = integrator
+    d["integrator"] = {k: v for k, v in integrator.items() if v is not None}
     return parse_scene(d, path=str(path), base=path.parent)
 
 
@@ -73,10 +75,19 @@ def main() -> None:
     ap.add_argument("--gt-time", type=float, default=240.0)
     ap.add_argument("--lt-times", default="15,60")
     ap.add_argument("--scenes", default=",".join(SCENES))
+    ap.add_argument("--lobe-model", default=None,
+                    help="lobe model file for the fields sg and de (default: the packaged one)")
     args = ap.parse_args()
+    lobe_model = str(Path(args.lobe_model).resolve()) if args.lobe_model else None
+    lt_times = [float(x) for x in args.lt_times.split(",")]
+    # the lobe fields' scenes parse (model readable, medium in range) before any long render
+    for name in args.scenes.split(","):
+        sc = load(name, {"type": "light"})
+        if sc.container_at(sc.camera.position) is not None:
+            for f in ("sg", "de"):
+                load(name, {"type": "model", "field": f, "gather": "point", "model": lobe_model})
     out = Path(args.out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    lt_times = [float(x) for x in args.lt_times.split(",")]
     rows = []
     for name in args.scenes.split(","):
         print(f"{name}: ground truth, light tracer, {args.gt_time:g} s", file=sys.stderr)
@@ -102,9 +113,15 @@ def main() -> None:
         rc, gp, gpe = radial_profile(G, centre, nb, rmax, Ge)
         methods = [("diffusion", {"type": "model", "field": "diffusion", "gather": "ray"}),
                    ("single", {"type": "model", "field": "single", "gather": "ray"})]
-        if sc_lt.container_at(sc_lt.camera.position) is not None:
-            methods.append(("diffusion (point)",
-                            {"type": "model", "field": "diffusion", "gather": "point"}))
+        inside = sc_lt.container_at(sc_lt.camera.position) is not None
+        lobes = [(f"{f.upper()} (point)", {"type": "model", "field": f, "gather": "point",
+                                           "model": lobe_model}) for f in ("sg", "de")]
+        if inside:
+            methods = lobes + methods + [
+                ("diffusion (point)", {"type": "model", "field": "diffusion", "gather": "point"})]
+        else:
+            print(f"{name}: the camera is outside the medium: no lobe fields (they need gather "
+                  f"point)", file=sys.stderr)
         images = {}
         for label, integ in methods:
             sc = load(name, integ)
@@ -182,4 +199,10 @@ def figures(out, name, G, images, centre, rc, gp, gpe, nb, rmax):
 
 
 if __name__ == "__main__":
-    main()
+    from scatterlib.errors import ScatterlibError
+
+    try:
+        main()
+    except ScatterlibError as exc:
+        print(f"scatterlib: error: {exc}", file=sys.stderr)
+        sys.exit(2)
