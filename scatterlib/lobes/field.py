@@ -28,6 +28,8 @@ from scatterlib.theory.beamfield import BeamField
 
 __all__ = ["LobeField", "SGField", "DEField", "load_model", "local_frame"]
 
+CHUNK = 8192  # points per block of model evaluations (bounds the memory of large images)
+
 
 @functools.lru_cache(maxsize=4)
 def _load(path: str, _mtime_ns: int, _size: int) -> LobeModel:
@@ -93,7 +95,12 @@ class LobeField(BeamField):
         x, y, z, wx, wy, wz = np.broadcast_arrays(*(np.asarray(a, dtype=float)
                                                     for a in (x, y, z, wx, wy, wz)))
         rho, wr, wphi = local_frame(x, y, wx, wy)
-        return np.exp(self.medium.log_radiance(rho, z, wr, wphi, wz))
+        args = [a.ravel() for a in (rho, z, wr, wphi, wz)]
+        out = np.empty(rho.size)
+        # blocks: the DE diffusion limit integrates each point's lobe on 24 x 12 nodes
+        for a in range(0, rho.size, CHUNK):
+            out[a:a + CHUNK] = self.medium.log_radiance(*(v[a:a + CHUNK] for v in args))
+        return np.exp(out).reshape(rho.shape)
 
     def inscatter(self, x, y, z, wx, wy, wz):
         raise TheoryParameterError(f"the lobe field ({self.name}) has no in-scattering "
