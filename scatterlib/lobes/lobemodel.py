@@ -24,7 +24,8 @@ The representation, in five steps (docs/lobe-model.md says why each):
    (PCHIP) interpolation along each axis, exact at the sweep's points, no overshoot.
 5. *Space.* Then over (rho', z') by a bicubic interpolating spline through the nodes
    (scipy RectBivariateSpline, s = 0); inside the nodes' box y = y_diffusion + Delta; rho' below
-   the first node is held at the first node; outside the box the deviation decays as
+   the first node is held at the first node, except the lobe axis, whose radial component
+   shrinks as rho'/rho'_0 (on the beam axis the light is symmetric about it); outside the box the deviation decays as
    exp(-d^2 / (2 FAR_WIDTH^2)) with the distance d (transport mfp) from the box, so far away the
    model is the diffusion limit, not extrapolated noise.
 
@@ -103,6 +104,18 @@ def _de_kappa_of_mean_cosine(r):
     return np.exp(np.interp(np.asarray(r, float), mc, np.log(kappa)))
 
 
+def _de_log_integral_gamma0(kappa):
+    """log int L dOmega of the gamma = 0 DE lobe exp(-kappa s) of unit peak, in closed form:
+    4 pi int_0^a s e^{-kappa s} ds = 4 pi a^2 f(kappa a), a = sqrt 2, f(x) = (1 - e^-x (1 + x)) / x^2
+    (series 1/2 - x/3 + x^2/8 below x = 1e-3). The same as models.de_log_integral at gamma = 0
+    (tested), without its quadrature (the far field is evaluated at every pixel of a render)."""
+    x = np.asarray(kappa, float) * math.sqrt(2.0)
+    small = x < 1e-3
+    xs = np.where(small, 1.0, x)
+    f = np.where(small, 0.5 - x / 3.0 + x * x / 8.0, -np.expm1(-xs) / xs ** 2 - np.exp(-xs) / xs)
+    return math.log(8.0 * math.pi) + np.log(f)
+
+
 def diffusion_limit(model: str, rho, z, g: float, albedo: float) -> dict[str, np.ndarray]:
     """The model's coordinates (COORDS) of the classical-diffusion lobe of the pencil beam at
     (rho, z) in mfp: the lobe of the diffusion fluence and mean cosine about E/|E| (module
@@ -129,7 +142,7 @@ def diffusion_limit(model: str, rho, z, g: float, albedo: float) -> dict[str, np
         return {"log_amp": log_phi_t - M.sg_log_integral(0.0, lam), "log_lambda": np.log(lam),
                 "theta_p": theta_p}
     kappa = _de_kappa_of_mean_cosine(r)
-    return {"log_amp": log_phi_t - M.de_log_integral(0.0, kappa, 0.0),
+    return {"log_amp": log_phi_t - _de_log_integral_gamma0(kappa),
             "log_kappa": np.log(kappa + KAPPA_EPS), "gamma": np.zeros_like(kappa),
             "theta_p": theta_p}
 
@@ -227,6 +240,13 @@ class MediumLobes:
         for k, name in enumerate(self.coords):
             dev = self._splines[k].ev(rc.ravel(), zc.ravel()).reshape(rc.shape)
             out[name] = lim[name] + decay * dev
+        # below the first node the axis tilts back to +-z as rho -> 0 (its radial component
+        # scaled by rho'/rho'_0): on the beam axis the light is symmetric about it
+        near = rho_t < self.rho_t[0]
+        if np.any(near):
+            tp = out["theta_p"]
+            shrink = np.where(near, rho_t / self.rho_t[0], 1.0)
+            out["theta_p"] = np.where(near, np.arctan2(np.sin(tp) * shrink, np.cos(tp)), tp)
         out["theta_p"] = _wrap(out["theta_p"])
         if errors:
             from scipy.interpolate import RegularGridInterpolator

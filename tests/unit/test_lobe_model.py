@@ -210,3 +210,27 @@ def test_packaged_model_loads():
     assert model.g.size >= 7 and model.albedo.size >= 7
     phi = model.fluence(1.0, 2.0, 0.75, 0.97, "de", single=False)
     assert np.isfinite(phi) and phi > 0
+
+
+def test_de_limit_integral_closed_form():
+    """The gamma = 0 DE sphere integral in closed form equals the quadrature of
+    models.de_log_integral (accurate to ~1e-10) from kappa = 0 to 1e4, across the series' switch."""
+    kappa = np.array([0.0, 1e-7, 1e-4, 7.07e-4, 7.08e-4, 1e-2, 0.3, 1.0, 5.0, 30.0, 300.0, 1e4])
+    np.testing.assert_allclose(LM._de_log_integral_gamma0(kappa), M.de_log_integral(0.0, kappa, 0.0),
+                               rtol=0, atol=1e-9)
+
+
+def test_lobe_axis_turns_to_the_beam_axis():
+    """Below the first node the axis's radial component shrinks with rho: on the beam axis the
+    lobe points along +-z (the light is symmetric about the beam), continuously from the node."""
+    model = synthetic_model()
+    g, albedo = 0.5, 0.9
+    st = 1 - albedo * g
+    for lobe in LM.MODELS:
+        med = model.at(g, albedo, lobe)
+        z = np.linspace(-0.5, 5.0, 12) / st
+        on_axis = med.coordinates(np.zeros_like(z), z)["theta_p"]
+        assert np.all(np.minimum(np.abs(on_axis), np.pi - np.abs(on_axis)) < 1e-12)
+        at_node = med.coordinates(RHO_T[0] / st, z)["theta_p"]
+        just_inside = med.coordinates(RHO_T[0] * (1 - 1e-9) / st, z)["theta_p"]
+        np.testing.assert_allclose(just_inside, at_node, atol=1e-6)
