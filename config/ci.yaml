@@ -76,10 +76,15 @@ render:
 model:
   enabled: true
   g: [0.0, 0.9]
-  albedo: [0.5, 0.9]
+  albedo: [0.5, 0.99]
   photons: 20_000
   chunks: 1
   grid: {rho_max: 3.0, z_min: -1.0, z_max: 5.0, n_rho: 6, n_z: 12}
   set: {grid.n_theta: 12, grid.n_phi: 12}
   test_points:
     - {g: 0.6, albedo: 0.8}
+  # the renders against the light tracer, seconds only (the fog's g 0.8, albedo 0.95 lies in
+  # the tiny model's range)
+  render:
+    gt_time: 4
+    lt_times: [1, 2]

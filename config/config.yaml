@@ -181,6 +181,14 @@ model:
   test_points:
     - {g: 0.75, albedo: 0.97}
     - {g: 0.6, albedo: 0.8}
+  # The model rendered against the light tracer (`scatterlib model render-compare`): beam
+  # scenes in one medium (inside the model's range), the ground truth's render seconds and the
+  # light tracer's shorter runs (its error law, for the time to equal error).
+  render:
+    enabled: true
+    scenes: [examples/scenes/model_fog_beam.yaml, examples/scenes/model_halfspace_beam.yaml]
+    gt_time: 240
+    lt_times: [15, 60]
 
 # Threads, memory (MB) and wall-time limit (minutes) of each rule's jobs. Locally, threads
 # share the cores given to snakemake; on SLURM they become --cpus-per-task, --mem and --time.

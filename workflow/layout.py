@@ -67,6 +67,7 @@ RESULTS = {
     "model_fits": "model/sweep/g{g}_a{albedo}/fits.h5",
     "model": "model/lobe_model.h5",
     "model_check": "model/check",
+    "model_render": "model/render",
 }
 
 # What each field may hold (the rules' wildcard constraints, regular expressions).
@@ -112,6 +113,7 @@ LOGS = {
     "model_fit": "model/fit/g{g}_a{albedo}",
     "model_build": "model/build",
     "model_check": "model/check",
+    "model_render": "model/render",
 }
 
 

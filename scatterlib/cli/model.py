@@ -40,6 +40,19 @@ def register(subparsers):
     c.add_argument("-q", "--quiet", action="store_true", help="no progress on stderr")
     c.set_defaults(func=run_check)
 
+    r = sub.add_parser("render-compare",
+                       help="render beam scenes with the lobe model, diffusion and single "
+                            "scattering, against a long light-tracer render")
+    r.add_argument("scenes", nargs="+", metavar="SCENE.yaml",
+                   help="scene files with a beam in one homogeneous medium (their integrator is replaced)")
+    r.add_argument("--model", metavar="MODEL.h5", help="lobe model file (default: the packaged one)")
+    r.add_argument("--gt-time", type=float, default=240.0, help="seconds of the ground truth render (default 240)")
+    r.add_argument("--lt-times", default="15,60",
+                   help="two or more light-tracer render times for its error law (default 15,60)")
+    r.add_argument("-o", "--output", required=True, metavar="DIR", help="folder of the table and figures")
+    r.add_argument("-q", "--quiet", action="store_true", help="no progress on stderr")
+    r.set_defaults(func=run_render_compare)
+
     s = sub.add_parser("show", help="describe a model file (default: the packaged model)")
     s.add_argument("model", nargs="?", metavar="MODEL.h5", help="model file (default: the packaged one)")
     s.set_defaults(func=run_show)
@@ -145,6 +158,45 @@ def _check(args, model, work, final, t0):
         shutil.rmtree(final)
     os.replace(work, final)
     _say(args, f"model check: {final}/crossval.csv ({len(rows)} rows) in {time.perf_counter() - t0:.1f} s")
+
+
+def run_render_compare(args) -> int:
+    from scatterlib import csvfile
+    from scatterlib.cli import unwind_on_sigterm
+    from scatterlib.render import model_compare as MCMP
+
+    unwind_on_sigterm()
+    try:
+        lt_times = [float(x) for x in args.lt_times.split(",")]
+    except ValueError:
+        raise ScatterlibError(f"model render-compare: --lt-times: expected numbers, got {args.lt_times!r}") from None
+    if len(lt_times) < 2 or min(lt_times) <= 0 or not args.gt_time > 0:
+        raise ScatterlibError("model render-compare: --gt-time > 0 and two or more --lt-times > 0 needed")
+    model = os.path.abspath(args.model) if args.model else None
+    for scene in args.scenes:          # every scene parses before any long render
+        MCMP.check_scene(scene, model)
+    final = args.output.rstrip("/")
+    work = final + ".partial"
+    shutil.rmtree(work, ignore_errors=True)
+    os.makedirs(work)
+    try:
+        rows = []
+        for scene in args.scenes:
+            rows += MCMP.compare_scene(scene, model, args.gt_time, lt_times, work,
+                                       say=None if args.quiet else (lambda m: _say(args, m)))
+        csvfile.write(os.path.join(work, "results.csv"), MCMP.COLUMNS, rows,
+                      comment="model renders against the light tracer (green channel); "
+                              "docs/render.md, 'The model integrator'")
+        if os.path.exists(final):
+            shutil.rmtree(final)
+        os.replace(work, final)
+    except BaseException:
+        shutil.rmtree(work, ignore_errors=True)
+        raise
+    for r in rows:
+        print(f"{r['scene']},{r['method']},error {r['rel_rms_error']:.4f},profile {r['profile_error']:.4f},"
+              f"{r['seconds']:.2f} s,light tracer {r['light_tracer_seconds_to_same_error']:.3g} s")
+    return 0
 
 
 def run_show(args) -> int:

@@ -136,3 +136,35 @@ def test_check_refuses_a_medium_outside_the_model(sweep, built, tmp_path, capsys
     err = capsys.readouterr().err
     assert code == 2 and "outside the lobe model's range" in err
     assert not (tmp_path / "c").exists()
+
+
+def test_render_compare(sweep, built, tmp_path, capsys):
+    """`model render-compare` on the fog scene with this model: every method's row with a finite
+    error, the lobe fields among them, both figures; bad times and a medium outside the model
+    are one line, exit 2, no folder."""
+    import csv
+    from pathlib import Path
+
+    folder, _sims, _fits = sweep
+    scene = Path(__file__).resolve().parents[2] / "examples" / "scenes" / "model_fog_beam.yaml"
+    out = tmp_path / "render"
+    argv = ["model", "render-compare", "-q", str(scene), "--model", str(folder / "model.h5"),
+            "-o", str(out)]
+    assert main(argv + ["--gt-time", "2", "--lt-times", "0.5,1"]) == 0
+    rows = list(csv.DictReader(line for line in open(out / "results.csv") if not line.startswith("#")))
+    assert {r["method"] for r in rows} == {"SG (point)", "DE (point)", "diffusion", "single",
+                                           "diffusion (point)"}
+    assert all(math.isfinite(float(r["rel_rms_error"])) for r in rows)
+    assert (out / "model_fog_beam_compare.png").is_file() and (out / "model_fog_beam_profile.png").is_file()
+    capsys.readouterr()
+    bad = tmp_path / "bad"
+    for extra, needle in ((["--lt-times", "1"], "two or more"), (["--lt-times", "a,b"], "expected numbers")):
+        assert main(argv[:-1] + [str(bad)] + extra) == 2
+        assert needle in capsys.readouterr().err
+    hot = tmp_path / "hot.yaml"
+    hot.write_text(scene.read_text().replace("sigma_s: 0.95, sigma_a: 0.05, g: 0.8",
+                                             "sigma_s: 0.95, sigma_a: 0.05, g: 0.95"))
+    assert main(["model", "render-compare", "-q", str(hot), "--model", str(folder / "model.h5"),
+                 "-o", str(bad)]) == 2
+    assert "outside the lobe model's range" in capsys.readouterr().err
+    assert not bad.exists()

@@ -107,7 +107,8 @@ def expected_counts(config) -> dict[str, int]:
 def model_counts(model) -> dict[str, int]:
     n = len(model["g"]) * len(model["albedo"]) + len(model.get("test_points", []))
     return {"model_simulate_chunk": n * model["chunks"], "model_merge": n, "model_fit": n,
-            "model_build": 1, "model_check": 1}
+            "model_build": 1, "model_check": 1,
+            **({"model_render": 1} if model["render"]["enabled"] else {})}
 
 
 @pytest.mark.parametrize("configs", [[DEFAULT], [DEFAULT, CI]], ids=["default", "ci"])

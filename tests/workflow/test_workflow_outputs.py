@@ -204,6 +204,8 @@ def test_report_embeds_every_figure(outdir, paths, config):
             figures.append((Path(paths.result("render_convergence_figure")), "render_convergence_study"))
     if config["model"]["enabled"]:  # the lobe model's cross-validation figures
         figures += [(f, "model_check") for f in Path(paths.result("model_check")).glob("*.png")]
+        if config["model"]["render"]["enabled"]:
+            figures += [(f, "model_render") for f in Path(paths.result("model_render")).glob("*.png")]
     assert {rule for _, rule in figures} == {rule for rule, _, _ in DECLARATIONS}, "a figure rule is missing"
     listed = {f for sub in categories.values() for files in sub.values() for f in files}
     for fig, rule in figures:
@@ -311,3 +313,15 @@ def test_model_outputs(paths, config):
     assert kinds.get("leave_g_out", 0) + kinds.get("leave_albedo_out", 0) == 2 * interior
     for name in ("parameters_space", "parameters_medium", "crossval"):
         assert (check / f"{name}.png").stat().st_size > 10_000, name
+    if model_cfg["render"]["enabled"]:  # the renders against the light tracer
+        folder = Path(paths.result("model_render"))
+        rows = list(csv.DictReader(line for line in open(folder / "results.csv") if not line.startswith("#")))
+        scenes = {Path(s).stem for s in model_cfg["render"]["scenes"]}
+        assert {r["scene"] for r in rows} == scenes
+        for r in rows:
+            assert np.isfinite(float(r["rel_rms_error"])) and float(r["seconds"]) >= 0, r
+        for scene in scenes:
+            for kind in ("compare", "profile"):
+                assert (folder / f"{scene}_{kind}.png").stat().st_size > 5_000
+        # the lobe fields ran where the camera is inside the medium (the fog scene)
+        assert {"SG (point)", "DE (point)"} <= {r["method"] for r in rows if r["scene"] == "model_fog_beam"}

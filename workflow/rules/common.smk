@@ -388,7 +388,18 @@ def model_targets():
     """The model file and its cross-validation, when `model.enabled`."""
     if not MODEL["enabled"]:
         return []
-    return [str(p) for p in rules.model_build.output] + [str(p) for p in rules.model_check.output]
+    targets = [str(p) for p in rules.model_build.output] + [str(p) for p in rules.model_check.output]
+    if MODEL.get("render", {}).get("enabled", False):
+        targets += [str(p) for p in rules.model_render.output]
+    return targets
+
+
+def model_render_command(input, output):
+    """`scatterlib model render-compare` of the model's scenes with the built model."""
+    r = MODEL["render"]
+    return shlex.join(["scatterlib", "model", "render-compare", *input.scenes, "--model",
+                       input.model[0], "--gt-time", fmt(r["gt_time"]), "--lt-times",
+                       ",".join(fmt(t) for t in r["lt_times"]), "-o", output[0]])
 
 
 # ---- targets of `rule all` ----

@@ -112,3 +112,31 @@ rule model_check:
         "scatterlib model check {input.model:q} --fits {input.fits:q} --sims {input.sims:q}"
         " --test-fits {input.test_fits:q} --test-sims {input.test_sims:q} -o {output:q}"
         " > {log:q} 2>&1"
+
+
+rule model_render:
+    output:
+        report(
+            directory(PATHS.result("model_render")),
+            patterns=["{figure}.png"],
+            caption="../report/model_render.rst",
+            category="Lobe model",
+            labels={"figure": "{figure}"},
+        ),
+    input:
+        model=rules.model_build.output,
+        scenes=MODEL.get("render", {}).get("scenes", []),
+    log:
+        PATHS.log("model_render"),
+    benchmark:
+        PATHS.benchmark("model_render")
+    params:
+        command=lambda wildcards, input, output: model_render_command(input, output),
+    threads: res("model_build", "threads")
+    resources:
+        mem_mb=res("model_build", "mem_mb"),
+        runtime=res("model_build", "runtime"),
+    conda:
+        "../envs/scatterlib.yaml"
+    shell:
+        "{params.command} > {log:q} 2>&1"

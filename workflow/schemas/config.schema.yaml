@@ -391,6 +391,21 @@ properties:
         default: []
         items:
           $ref: "#/$defs/problem"
+      render:
+        type: object
+        additionalProperties: false
+        required: [enabled, scenes, gt_time, lt_times]
+        properties:
+          enabled: {type: boolean}
+          scenes:
+            type: array
+            minItems: 1
+            items: {type: string}
+          gt_time: {type: number, exclusiveMinimum: 0}
+          lt_times:
+            type: array
+            minItems: 2
+            items: {type: number, exclusiveMinimum: 0}
   resources:
     description: threads, memory and wall time per rule (used locally and by SLURM).
     type: object
