@@ -71,9 +71,10 @@ def run_build(args) -> int:
     t0 = time.perf_counter()
     config = {}
     for path in args.config_file:
+        rel = os.path.relpath(path)
         try:
-            with open(path) as fh:
-                config[path] = fh.read()
+            with open(path) as fh:  # keyed by the path from the working folder, if below it
+                config[path if rel.startswith("..") else rel] = fh.read()
         except OSError as exc:
             raise ScatterlibError(f"cannot read config file {path}: {exc.strerror}") from None
     model = LobeModel.build(args.fits, attrs={"config_files": json.dumps(config)},
