@@ -157,8 +157,8 @@ extremes:
 # 1 - albedo g), both lobe models fitted to the multiply scattered light (free axis, least
 # squares), the model built from the fits (results/model/lobe_model.h5) and checked by leaving
 # sweep points out and at test points outside the sweep (results/model/check/). Not part of the
-# default sweep: `snakemake --configfile config/model.yaml` runs it alone (about an hour on 2
-# cores).
+# default sweep: `snakemake --configfile config/model.yaml` runs it alone (25 min on 2 cores
+# for the sweep, the build and check; the renders against the light tracer another ~11 min).
 model:
   enabled: false
   g: [0.0, 0.3, 0.5, 0.7, 0.8, 0.9, 0.95]

@@ -1,6 +1,6 @@
 # The lobe model alone (`snakemake --configfile config/model.yaml`): its sweep (model.* of
 # config/config.yaml), the model file results/model/lobe_model.h5 and its cross-validation in
-# results/model/check/, with the default sweep and the studies off. About an hour on 2 cores.
+# results/model/check/, with the default sweep and the studies off. About 40 minutes on 2 cores.
 model:
   enabled: true
 pencil:

@@ -1,4 +1,5 @@
-"""``scatterlib model build|check|show``: the lobe model of the whole medium (docs/lobe-model.md)."""
+"""``scatterlib model build|check|render-compare|show``: the lobe model of the whole medium
+(docs/lobe-model.md)."""
 
 from __future__ import annotations
 
@@ -10,7 +11,8 @@ import time
 
 from scatterlib.errors import ScatterlibError
 
-HELP = "build, check or show the lobe model of the whole medium (lobe parameters over rho, z, g, albedo)"
+HELP = ("build, check or show the lobe model of the whole medium (lobe parameters over rho, z, g, "
+        "albedo), or render beam scenes with it against the light tracer")
 
 
 def register(subparsers):

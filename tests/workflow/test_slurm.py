@@ -50,7 +50,7 @@ TIME_COLUMNS = {"seconds", "fom", "fom_median", "fom_ratio_to_best", "seconds_at
 TIME_FIGURES = {"convergence"}
 # Outputs that are time-limited by design (renders stopped after so many seconds): their
 # samples depend on the machine's speed at the time, so only their presence is compared.
-TIME_LIMITED_DIRS = {("render", "convergence")}
+TIME_LIMITED_DIRS = {("render", "convergence"), ("model", "render")}
 # inspect's text: creation time, and collisions per second of the trace.
 TIME_TEXT = [re.compile(r"created \S+"), re.compile(r"in [0-9.]+ s \([^)]*\)")]
 # Bookkeeping of snakemake and of the runs, not outputs of the workflow.
