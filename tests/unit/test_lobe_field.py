@@ -19,6 +19,7 @@ from scatterlib.lobes import lobemodel as LM
 from scatterlib.lobes.field import DEField, LobeField, SGField
 from scatterlib.render import load_scene, parse_scene, render
 from scatterlib.theory.beamfield import TheoryParameterError, make_field
+from tests.helpers.lobe_model import synthetic_model as make_synthetic
 
 G = np.array([0.0, 0.5, 0.9])
 ALBEDO = np.array([0.5, 0.9, 0.99])
@@ -28,15 +29,7 @@ Z_T = np.arange(10) * 0.8 - 1.0
 
 def synthetic_model(seed=5, amplitude=0.3):
     """A model with random deviations from the diffusion limit at every node (in memory)."""
-    rng = np.random.default_rng(seed)
-    delta, err, usable = {}, {}, {}
-    for m in LM.MODELS:
-        shape = (G.size, ALBEDO.size, RHO_T.size, Z_T.size, len(LM.COORDS[m]))
-        delta[m] = amplitude * rng.standard_normal(shape)
-        err[m] = np.full(shape, 0.01)
-        usable[m] = np.ones(shape[:-1], bool)
-    return LM.LobeModel(G, ALBEDO, RHO_T, Z_T, delta, err, usable,
-                        {"format": LM.FORMAT, "format_version": LM.FORMAT_VERSION})
+    return make_synthetic(G, ALBEDO, RHO_T, Z_T, seed, amplitude)
 
 
 @pytest.fixture(scope="module")

@@ -12,6 +12,7 @@ import pytest
 from scatterlib.lobes import lobemodel as LM
 from scatterlib.lobes import models as M
 from scatterlib.theory.pencil import fluence_pencil_diffusion, irradiance_pencil_diffusion
+from tests.helpers.lobe_model import synthetic_model as make_synthetic
 
 G = np.array([0.0, 0.5, 0.9])
 ALBEDO = np.array([0.5, 0.9, 0.99])
@@ -21,15 +22,7 @@ Z_T = np.arange(12) * 0.5 - 0.75
 
 def synthetic_model(seed=3, amplitude=0.3):
     """A model with smooth random deviations from the diffusion limit at every node."""
-    rng = np.random.default_rng(seed)
-    delta, err, usable = {}, {}, {}
-    for m in LM.MODELS:
-        p = len(LM.COORDS[m])
-        shape = (G.size, ALBEDO.size, RHO_T.size, Z_T.size, p)
-        delta[m] = amplitude * rng.standard_normal(shape)
-        err[m] = np.full(shape, 0.01)
-        usable[m] = np.ones(shape[:-1], bool)
-    return LM.LobeModel(G, ALBEDO, RHO_T, Z_T, delta, err, usable, {"format": LM.FORMAT})
+    return make_synthetic(G, ALBEDO, RHO_T, Z_T, seed, amplitude)
 
 
 @pytest.mark.parametrize("lobe", LM.MODELS)
