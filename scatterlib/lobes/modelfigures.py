@@ -117,10 +117,12 @@ def crossval_figure(model, rows, folder):
             log = key.startswith("chi2")
             shown = np.log10(grid) if log else grid
             im = ax.imshow(shown, origin="lower", aspect="auto", cmap="magma_r")
+            lo, hi = im.get_clim()
             for (a, b), v in np.ndenumerate(grid):
-                if np.isfinite(v):
+                if np.isfinite(v):  # dark text on the light half of the colour scale
+                    light = np.isfinite(shown[a, b]) and shown[a, b] < 0.5 * (lo + hi)
                     ax.text(b, a, f"{v:.2g}" if log else f"{v:.0%}", ha="center", va="center", fontsize=6,
-                            color="k" if np.isfinite(shown[a, b]) and shown[a, b] < np.nanmedian(shown) else "w")
+                            color="k" if light else "w")
             fig.colorbar(im, ax=ax, shrink=0.85, label="log10" if log else None)
             ax.set_xticks(range(model.albedo.size), [f"{a:g}" for a in model.albedo], fontsize=7, rotation=45)
             ax.set_yticks(range(model.g.size), [f"{g:g}" for g in model.g], fontsize=7)
