@@ -396,6 +396,7 @@ def small_config(tmp_path, outdir) -> Path:
         "lobe_errors": {"enabled": False},
         "extremes": {"enabled": False},
         "render": {"enabled": False},
+        "model": {"enabled": False},
         "resources": SMALL_RESOURCES,
     }
     path = tmp_path / f"{Path(outdir).name}.yaml"
@@ -411,8 +412,8 @@ def slurm_jobs(run_id: str) -> list[dict]:
     ).stdout
     keys = ["id", "state", "comment", "cpus", "mem", "time"]
     jobs = [dict(zip(keys, line.split("|"))) for line in out.splitlines() if line.strip()]
-    for job in jobs:  # comment: rule_<rule>_wildcards_<values>
-        job["rule"] = re.match(r"rule_(\w+?)_wildcards_", job["comment"]).group(1)
+    for job in jobs:  # comment: rule_<rule>_wildcards_<values> (rule_<rule> without wildcards)
+        job["rule"] = re.match(r"rule_(\w+?)(?:_wildcards_|$)", job["comment"]).group(1)
     return jobs
 
 
