@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import contextlib
 import os
+import shutil
 import tempfile
 from pathlib import Path
 
@@ -56,6 +57,32 @@ def atomic_h5(path: str | Path):
     except BaseException:
         with contextlib.suppress(OSError):
             os.unlink(tmp)
+        raise
+
+
+@contextlib.contextmanager
+def atomic_dir(path: str | Path):
+    """Yield a new hidden folder beside ``path``; on success it replaces ``path`` (a folder
+    there is removed first), on failure or interrupt it is removed: no half-written folder.
+
+    Raises:
+        ScatterlibError: the folder's parent cannot be created or written.
+    """
+    final = os.path.abspath(str(path))
+    parent = os.path.dirname(final)
+    try:
+        os.makedirs(parent, exist_ok=True)
+        tmp = tempfile.mkdtemp(prefix=f".{os.path.basename(final)}.tmp", dir=parent)
+    except OSError as exc:
+        raise ScatterlibError(f"cannot write {path}: {exc.strerror}") from None
+    try:
+        yield tmp
+        os.chmod(tmp, 0o755)  # mkdtemp makes 0700
+        if os.path.isdir(final):
+            shutil.rmtree(final)
+        os.replace(tmp, final)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
         raise
 
 

@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import json
 import os
-import shutil
 import sys
 import time
 
@@ -95,26 +94,20 @@ def _pairs(fits, sims, what):
 
 def run_check(args) -> int:
     from scatterlib.cli import unwind_on_sigterm
+    from scatterlib.io import atomic_dir
     from scatterlib.lobes.lobemodel import LobeModel
 
     unwind_on_sigterm()
     t0 = time.perf_counter()
     model = LobeModel.load(args.model)
-    # everything goes to DIR.partial first, renamed to DIR at the end: no half-written folder
-    final = args.output.rstrip("/")
-    work = final + ".partial"
-    shutil.rmtree(work, ignore_errors=True)
-    os.makedirs(work)
-
-    try:
-        _check(args, model, work, final, t0)
-    except BaseException:
-        shutil.rmtree(work, ignore_errors=True)
-        raise
+    # written to a hidden folder beside DIR, renamed to DIR at the end: no half-written folder
+    with atomic_dir(args.output) as work:
+        _check(args, model, work)
+    _say(args, f"model check: {args.output} in {time.perf_counter() - t0:.1f} s")
     return 0
 
 
-def _check(args, model, work, final, t0):
+def _check(args, model, work):
     from scatterlib import csvfile
     from scatterlib.lobes import modelcheck as MC
     from scatterlib.lobes import modelfigures
@@ -132,14 +125,12 @@ def _check(args, model, work, final, t0):
     sweep = load(_pairs(args.fits, args.sims, ""))
     tests = load(_pairs(args.test_fits, args.test_sims, "test "))
     by_fits = {id(ff): (sim, mom) for ff, sim, mom in sweep + tests}
-    rows, maps = [], {}
+    rows = []
 
     def run(kind, mdl, items):
         for ff, sim, mom in items:
             for lobe in MODELS:
-                r = MC.check_medium(mdl, sim, mom, ff, lobe)
-                maps[(kind, r["g"], r["albedo"], lobe)] = r.pop("maps")
-                rows.append({"kind": kind, **r})
+                rows.append({"kind": kind, **MC.check_medium(mdl, sim, mom, ff, lobe)})
             _say(args, f"model check: {kind} g {ff.source('g'):g} albedo {ff.source('albedo'):g}: "
                        + ", ".join(f"{row['lobe']} chi2/dof {row['chi2_red_model']:.3g} (fit "
                                    f"{row['chi2_red_fit']:.3g}), fluence {row['fluence_err_model']:.1%}"
@@ -155,17 +146,15 @@ def _check(args, model, work, final, t0):
     csvfile.write(table, MC.COLUMNS, rows,
                   comment="lobe model against simulations, medians over the usable bins of each "
                           "medium (docs/lobe-model.md, 'Cross-validation')")
-    for path in modelfigures.all_figures(model, sweep, tests, rows, maps, work):
+    for path in modelfigures.all_figures(model, sweep, rows, work):
         _say(args, f"model check: wrote {os.path.basename(path)}")
-    if os.path.exists(final):
-        shutil.rmtree(final)
-    os.replace(work, final)
-    _say(args, f"model check: {final}/crossval.csv ({len(rows)} rows) in {time.perf_counter() - t0:.1f} s")
+    _say(args, f"model check: crossval.csv, {len(rows)} rows")
 
 
 def run_render_compare(args) -> int:
     from scatterlib import csvfile
     from scatterlib.cli import unwind_on_sigterm
+    from scatterlib.io import atomic_dir
     from scatterlib.render import model_compare as MCMP
 
     unwind_on_sigterm()
@@ -178,11 +167,7 @@ def run_render_compare(args) -> int:
     model = os.path.abspath(args.model) if args.model else None
     for scene in args.scenes:          # every scene parses before any long render
         MCMP.check_scene(scene, model)
-    final = args.output.rstrip("/")
-    work = final + ".partial"
-    shutil.rmtree(work, ignore_errors=True)
-    os.makedirs(work)
-    try:
+    with atomic_dir(args.output) as work:
         rows = []
         for scene in args.scenes:
             rows += MCMP.compare_scene(scene, model, args.gt_time, lt_times, work,
@@ -190,12 +175,6 @@ def run_render_compare(args) -> int:
         csvfile.write(os.path.join(work, "results.csv"), MCMP.COLUMNS, rows,
                       comment="model renders against the light tracer (green channel); "
                               "docs/render.md, 'The model integrator'")
-        if os.path.exists(final):
-            shutil.rmtree(final)
-        os.replace(work, final)
-    except BaseException:
-        shutil.rmtree(work, ignore_errors=True)
-        raise
     for r in rows:
         print(f"{r['scene']},{r['method']},error {r['rel_rms_error']:.4f},profile {r['profile_error']:.4f},"
               f"{r['seconds']:.2f} s,light tracer {r['light_tracer_seconds_to_same_error']:.3g} s")

@@ -31,9 +31,7 @@ The command only gathers numbers the other commands computed; it fits nothing.
 from __future__ import annotations
 
 import os
-import shutil
 import sys
-import tempfile
 
 import numpy as np
 
@@ -389,20 +387,14 @@ def run(args) -> int:
     lobe = [row for path in args.fits for row in lobe_rows(path)]
     tables = read_tables(args.validation)
     header, val = tables[VALIDATION_TABLE]
+    from scatterlib.io import atomic_dir
     from scatterlib.validate import shares as order_tables
 
     share_header, share_rows = tables[order_tables.SHARE_TABLE]
     dominance_header, dominance_rows = tables[order_tables.DOMINANCE_TABLE]
     _check_points([r for r in share_rows if r["region"] == "grid" and r["order"] == "0"], "order-share tables")
 
-    final = os.path.abspath(args.out_dir)
-    parent = os.path.dirname(final)
-    try:
-        os.makedirs(parent, exist_ok=True)
-        tmp = tempfile.mkdtemp(prefix=f".{os.path.basename(final)}.tmp", dir=parent)
-    except OSError as exc:
-        raise ScatterlibError(f"cannot write {args.out_dir}: {exc.strerror}") from None
-    try:
+    with atomic_dir(args.out_dir) as tmp:
         if lobe:
             lobe.sort(key=lambda r: (r["light"], r["g"], r["albedo"], r["variant"], r["region"]))
             csvfile.write(os.path.join(tmp, "lobe_models.csv"), LOBE_COLUMNS, lobe,
@@ -433,12 +425,5 @@ def run(args) -> int:
             csvfile.write(os.path.join(tmp, order_tables.DOMINANCE_TABLE), dominance_header,
                          dominance_rows, comment=order_tables.DOMINANCE_DESCRIPTION)
             fig_single_dominance(dominance_rows, tmp)
-        os.chmod(tmp, 0o755)
-        if os.path.isdir(final):
-            shutil.rmtree(final)
-        os.replace(tmp, final)
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
     _say(args, f"wrote {args.out_dir}")
     return 0

@@ -97,7 +97,7 @@ class LobeField(BeamField):
         rho, wr, wphi = local_frame(x, y, wx, wy)
         args = [a.ravel() for a in (rho, z, wr, wphi, wz)]
         out = np.empty(rho.size)
-        # blocks: the DE diffusion limit integrates each point's lobe on 24 x 12 nodes
+        # blocks: bounds the temporary arrays of a large image's evaluation
         for a in range(0, rho.size, CHUNK):
             out[a:a + CHUNK] = self.medium.log_radiance(*(v[a:a + CHUNK] for v in args))
         return np.exp(out).reshape(rho.shape)

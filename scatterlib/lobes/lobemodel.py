@@ -41,7 +41,6 @@ import functools
 import json
 import math
 import os
-import tempfile
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
@@ -145,6 +144,19 @@ def diffusion_limit(model: str, rho, z, g: float, albedo: float) -> dict[str, np
     return {"log_amp": log_phi_t - _de_log_integral_gamma0(kappa),
             "log_kappa": np.log(kappa + KAPPA_EPS), "gamma": np.zeros_like(kappa),
             "theta_p": theta_p}
+
+
+def lobe_moments(model: str, p: dict):
+    """(phi, E_rho, E_z) of a lobe with parameters ``p`` named as the fit files name them
+    (:meth:`MediumLobes.parameters`): its sphere integral and first moment (mean cosine times
+    phi along the axis p = (sin theta_p, 0, cos theta_p)). Broadcasts."""
+    if model == "sg":
+        phi = np.exp(M.sg_log_integral(p["log_mu"], p["lambda"]))
+        mc = M.sg_mean_cosine(p["lambda"])
+    else:
+        phi = np.exp(M.de_log_integral(p["log_m"], p["kappa"], p["gamma"]))
+        mc = M.de_mean_cosine(p["kappa"], p["gamma"])
+    return phi, phi * mc * np.sin(p["theta_p"]), phi * mc * np.cos(p["theta_p"])
 
 
 def _wrap(a):
@@ -279,16 +291,8 @@ class MediumLobes:
         return M.de_log(np.sqrt(t), p["log_m"], p["kappa"], p["gamma"])
 
     def fluence_irradiance(self, rho, z):
-        """(phi, E_rho, E_z) of the multiply scattered light: the lobe's sphere integral and
-        first moment (mean cosine times phi along the axis)."""
-        p = self.parameters(rho, z)
-        if self.model == "sg":
-            phi = np.exp(M.sg_log_integral(p["log_mu"], p["lambda"]))
-            mc = M.sg_mean_cosine(p["lambda"])
-        else:
-            phi = np.exp(M.de_log_integral(p["log_m"], p["kappa"], p["gamma"]))
-            mc = M.de_mean_cosine(p["kappa"], p["gamma"])
-        return phi, phi * mc * np.sin(p["theta_p"]), phi * mc * np.cos(p["theta_p"])
+        """(phi, E_rho, E_z) of the multiply scattered light (:func:`lobe_moments`)."""
+        return lobe_moments(self.model, self.parameters(rho, z))
 
 
 # --------------------------------------------------------------------------- #
@@ -401,38 +405,28 @@ class LobeModel:
 
     # -- the file ---------------------------------------------------------
     def save(self, path: str) -> None:
-        """Write the model (atomically: a temporary file renamed into place)."""
-        import h5py
+        """Write the model (atomically: :func:`scatterlib.io.atomic_h5`)."""
+        from scatterlib.io import atomic_h5
 
-        path = str(path)
-        folder = os.path.dirname(os.path.abspath(path))
-        os.makedirs(folder, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(suffix=".h5.tmp", dir=folder)
-        os.close(fd)
-        try:
-            with h5py.File(tmp, "w") as f:
-                for k, v in self.attrs.items():
-                    f.attrs[k] = v
-                f.attrs["description"] = (
-                    "lobe parameters of the multiply scattered light of a unit-power pencil beam "
-                    "in an infinite Henyey-Greenstein medium, as deviations from the classical "
-                    "diffusion limit on nodes in transport mfp (rho', z') per (g, albedo); "
-                    "read with scatterlib.lobes.LobeModel.load (docs/lobe-model.md)")
-                for name, arr in (("g", self.g), ("albedo", self.albedo), ("rho_t", self.rho_t),
-                                  ("z_t", self.z_t)):
-                    f.create_dataset(name, data=arr)
-                for m in MODELS:
-                    grp = f.create_group(m)
-                    grp.attrs["coords"] = json.dumps(COORDS[m])
-                    opts = {"compression": "gzip", "shuffle": True}
-                    grp.create_dataset("delta", data=self.delta[m], **opts)
-                    grp.create_dataset("err", data=self.err[m], **opts)
-                    grp.create_dataset("usable", data=self.usable[m].astype(np.uint8), **opts)
-            os.replace(tmp, path)
-        except BaseException:
-            if os.path.exists(tmp):
-                os.unlink(tmp)
-            raise
+        os.makedirs(os.path.dirname(os.path.abspath(str(path))), exist_ok=True)
+        with atomic_h5(path) as f:
+            for k, v in self.attrs.items():
+                f.attrs[k] = v
+            f.attrs["description"] = (
+                "lobe parameters of the multiply scattered light of a unit-power pencil beam "
+                "in an infinite Henyey-Greenstein medium, as deviations from the classical "
+                "diffusion limit on nodes in transport mfp (rho', z') per (g, albedo); "
+                "read with scatterlib.lobes.LobeModel.load (docs/lobe-model.md)")
+            for name, arr in (("g", self.g), ("albedo", self.albedo), ("rho_t", self.rho_t),
+                              ("z_t", self.z_t)):
+                f.create_dataset(name, data=arr)
+            for m in MODELS:
+                grp = f.create_group(m)
+                grp.attrs["coords"] = json.dumps(COORDS[m])
+                opts = {"compression": "gzip", "shuffle": True}
+                grp.create_dataset("delta", data=self.delta[m], **opts)
+                grp.create_dataset("err", data=self.err[m], **opts)
+                grp.create_dataset("usable", data=self.usable[m].astype(np.uint8), **opts)
 
     @classmethod
     def load(cls, path: str | None = None) -> LobeModel:

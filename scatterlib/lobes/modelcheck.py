@@ -27,7 +27,7 @@ import numpy as np
 from . import forward as F
 from .data import AngularGrid, prepare
 from .fitfile import FitFile
-from .lobemodel import COORDS, MODELS, UNUSABLE, LobeModel
+from .lobemodel import COORDS, UNUSABLE, LobeModel, lobe_moments
 from .pipeline import SimData
 
 N_SUB = 3  # sub-samples per angular bin, the fits' default
@@ -51,18 +51,6 @@ def _fit_params(ff: FitFile, lobe: str, i: int, j: int) -> dict:
     return {"log_m": get("log_m"), "kappa": get("kappa"), "gamma": get("gamma"), "theta_p": get("theta_p")}
 
 
-def _moments(lobe: str, p: dict) -> tuple[float, float, float]:
-    from . import models as M
-
-    if lobe == "sg":
-        phi = float(np.exp(M.sg_log_integral(p["log_mu"], p["lambda"])))
-        mc = float(M.sg_mean_cosine(p["lambda"]))
-    else:
-        phi = float(np.exp(M.de_log_integral(p["log_m"], p["kappa"], p["gamma"])))
-        mc = float(M.de_mean_cosine(p["kappa"], p["gamma"]))
-    return phi, phi * mc * math.sin(p["theta_p"]), phi * mc * math.cos(p["theta_p"])
-
-
 def read_moments(path: str):
     """(fluence, E_rho, E_z) of the multiply scattered light of a pencil simulation, (rho, z)."""
     from scatterlib.io import read_result
@@ -74,7 +62,7 @@ def read_moments(path: str):
 
 
 def check_medium(model: LobeModel, sim: SimData, moments, fits: FitFile, lobe: str) -> dict:
-    """The module docstring's numbers for one medium: medians over the usable bins, and maps."""
+    """The module docstring's numbers for one medium: medians over the usable bins."""
     g, albedo = float(fits.source("g")), float(fits.source("albedo"))
     med = model.at(g, albedo, lobe)
     grid = AngularGrid(sim.theta_edges, sim.phi_edges, N_SUB)
@@ -102,7 +90,7 @@ def check_medium(model: LobeModel, sim: SimData, moments, fits: FitFile, lobe: s
             m = F.predict_one(spec, _x_of(lobe, p, log_scale), geom)
             r = (m - data.d) / data.sigma
             out[f"chi2_red_{tag}"][i, j] = (np.sum(r[data.used] ** 2) + data.chi2_const) / dof
-            phi, e_r, e_z = _moments(lobe, p)
+            phi, e_r, e_z = (float(v) for v in lobe_moments(lobe, p))
             if phi_s[i, j] > 0:
                 out[f"fluence_err_{tag}"][i, j] = phi / phi_s[i, j] - 1.0
             e_norm = math.hypot(er_s[i, j], ez_s[i, j])
@@ -113,7 +101,6 @@ def check_medium(model: LobeModel, sim: SimData, moments, fits: FitFile, lobe: s
         vals = np.abs(v[np.isfinite(v)]) if "err" in k else v[np.isfinite(v)]
         summary[k] = float(np.median(vals)) if vals.size else float("nan")
     summary["chi2_ratio"] = summary["chi2_red_model"] / summary["chi2_red_fit"]
-    summary["maps"] = out
     return summary
 
 

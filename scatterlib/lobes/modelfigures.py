@@ -138,7 +138,7 @@ def crossval_figure(model, rows, folder):
     return save_figure(fig, os.path.join(folder, "crossval"))
 
 
-def all_figures(model, sweep, tests, rows, maps, folder) -> list[str]:  # noqa: ARG001 - maps kept for callers
+def all_figures(model, sweep, rows, folder) -> list[str]:
     paths = []
     paths += space_figure(model, folder)
     paths += medium_figure(model, sweep, folder)

@@ -263,13 +263,3 @@ def comparison_figures(out, name, G, images, centre, rc, gp, gpe, nb, rmax):
     fig.savefig(out / f"{name}_profile.png", dpi=110)
     plt.close(fig)
     return [out / f"{name}_compare.png", out / f"{name}_profile.png"]
-
-
-if __name__ == "__main__":
-    from scatterlib.errors import ScatterlibError
-
-    try:
-        main()
-    except ScatterlibError as exc:
-        print(f"scatterlib: error: {exc}", file=sys.stderr)
-        sys.exit(2)

@@ -73,7 +73,7 @@ def test_model_reproduces_its_fits(sweep, built):
 
 def test_check_writes_table_and_figures(sweep, built, tmp_path, capsys):
     """`model check`: in the model its chi^2 is the fit's (same parameters); the held-out lines
-    (g 0.5, albedo 0.9) predict finite values; figures written; no .partial folder left."""
+    (g 0.5, albedo 0.9) predict finite values; figures written; nothing but the folder left."""
     import csv
 
     folder, sims, fits = sweep
@@ -92,7 +92,7 @@ def test_check_writes_table_and_figures(sweep, built, tmp_path, capsys):
     assert len(kinds["leave_g_out"]) == 2 * 3 and len(kinds["leave_albedo_out"]) == 2 * 3
     for name in ("parameters_space", "parameters_medium", "crossval"):
         assert (out / f"{name}.png").stat().st_size > 10_000
-    assert not (tmp_path / "check.partial").exists()
+    assert [p.name for p in tmp_path.iterdir()] == ["check"]  # no temporary folder left
 
 
 def test_show_describes_the_model(sweep, built, capsys):
@@ -135,7 +135,7 @@ def test_check_refuses_a_medium_outside_the_model(sweep, built, tmp_path, capsys
                  "-o", str(tmp_path / "c")])
     err = capsys.readouterr().err
     assert code == 2 and "outside the lobe model's range" in err
-    assert not (tmp_path / "c").exists()
+    assert [p.name for p in tmp_path.iterdir()] == ["outside"]  # no output, no temporary folder
 
 
 def test_render_compare(sweep, built, tmp_path, capsys):
@@ -167,4 +167,4 @@ def test_render_compare(sweep, built, tmp_path, capsys):
     assert main(["model", "render-compare", "-q", str(hot), "--model", str(folder / "model.h5"),
                  "-o", str(bad)]) == 2
     assert "outside the lobe model's range" in capsys.readouterr().err
-    assert not bad.exists()
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["hot.yaml", "render"]  # nothing else

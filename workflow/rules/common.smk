@@ -178,12 +178,15 @@ def scene_config_input(wildcards):
     return [path] if path else []
 
 
-def chunk_photons(wildcards):
-    """Photons of one chunk: the point's total split as evenly as possible, summing exactly."""
-    total = SWEEP[wildcards.scene]["photons"]
-    n = SWEEP[wildcards.scene]["chunks"]
-    k = int(wildcards.chunk)
+def split_photons(total, n, k):
+    """Photons of chunk k of n: the total split as evenly as possible, summing exactly."""
     return total // n + (1 if k < total % n else 0)
+
+
+def chunk_photons(wildcards):
+    """Photons of one chunk of a sweep point."""
+    sweep = SWEEP[wildcards.scene]
+    return split_photons(sweep["photons"], sweep["chunks"], int(wildcards.chunk))
 
 
 def chunk_command(wildcards, output, threads):
@@ -350,11 +353,6 @@ def model_sigma_tr(wildcards):
     return 1.0 - float(wildcards.albedo) * float(wildcards.g)
 
 
-def model_chunk_photons(wildcards):
-    total, n, k = MODEL["photons"], MODEL["chunks"], int(wildcards.chunk)
-    return total // n + (1 if k < total % n else 0)
-
-
 def model_chunk_command(wildcards, output, threads):
     """Chunk k of a model point: the model's grid and cut-off, given in transport mean free
     paths, divided by sigma_t' (the order tallies are on: the fits need the multiple light)."""
@@ -364,7 +362,8 @@ def model_chunk_command(wildcards, output, threads):
     grid.update(MODEL.get("set", {}))
     return simulate_command(
         output[0], threads, scene="pencil", g=wildcards.g, albedo=wildcards.albedo,
-        photons=model_chunk_photons(wildcards), chunk=wildcards.chunk, backend=BACKEND,
+        photons=split_photons(MODEL["photons"], MODEL["chunks"], int(wildcards.chunk)),
+        chunk=wildcards.chunk, backend=BACKEND,
         estimator=SIMULATE["estimator"], weighting=SIMULATE["weighting"],
         batches=SIMULATE.get("batches"), cutoff_radius=MODEL["cutoff_radius"] * scale,
         sets=grid,
