@@ -243,7 +243,7 @@ def comparison_figures(out, name, G, images, centre, rc, gp, gpe, nb, rmax):
             rel = (M - G) / np.where(G > 0, G, np.nan)
         dm = ax[1, i].imshow(rel, vmin=-1, vmax=1, cmap="RdBu_r")
         ax[1, i].set_title(f"({label} - truth) / truth")
-    fig.colorbar(im, ax=ax[0, :], shrink=0.8, label="radiance (green)")
+    fig.colorbar(im, ax=ax[0, :], shrink=0.8, label="radiance [mfp^-2 sr^-1 per unit beam power, green]")
     fig.colorbar(dm, ax=ax[1, 1:], shrink=0.8, label="relative difference")
     for a in ax.ravel():
         a.set_xticks([])
@@ -257,7 +257,7 @@ def comparison_figures(out, name, G, images, centre, rc, gp, gpe, nb, rmax):
         a.plot(rc, mp, label=label)
     a.set_yscale("log")
     a.set_xlabel("image radius from the beam's entry point [pixels]")
-    a.set_ylabel("mean radiance over the annulus")
+    a.set_ylabel("mean radiance over the annulus\n[mfp^-2 sr^-1 per unit beam power, green]")
     a.set_title(name)
     a.legend()
     fig.savefig(out / f"{name}_profile.png", dpi=110)
