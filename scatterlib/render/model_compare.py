@@ -169,7 +169,7 @@ def compare_scene(path, lobe_model: str | None, gt_time: float, lt_times, out, s
                      "pixels": int(mask.sum())})
         say(f"{name}: {label}: error {e:.4f}, profile error {pe:.4f}, {sec:.2f} s; the light "
             f"tracer needs {t_need:.3g} s for it (exponent {slope:.2f})")
-    comparison_figures(Path(out), name, G, images, centre, rc, gp, gpe, nb, rmax)
+    comparison_figures(Path(out), name, G, images, centre, rc, gp, gpe, nb, rmax, sc_lt.unit)
     return rows
 
 
@@ -220,7 +220,7 @@ def entry_pixel(scene) -> tuple[float, float]:
     return (sx / hw + 1) * 0.5 * W, (1 - sy / hh) * 0.5 * H
 
 
-def comparison_figures(out, name, G, images, centre, rc, gp, gpe, nb, rmax):
+def comparison_figures(out, name, G, images, centre, rc, gp, gpe, nb, rmax, unit="mfp"):
     """DIR/NAME_compare.png (ground truth, each method, relative differences) and
     DIR/NAME_profile.png (radial profiles); returns their paths."""
     from matplotlib.colors import LogNorm
@@ -243,7 +243,7 @@ def comparison_figures(out, name, G, images, centre, rc, gp, gpe, nb, rmax):
             rel = (M - G) / np.where(G > 0, G, np.nan)
         dm = ax[1, i].imshow(rel, vmin=-1, vmax=1, cmap="RdBu_r")
         ax[1, i].set_title(f"({label} - truth) / truth")
-    fig.colorbar(im, ax=ax[0, :], shrink=0.8, label="radiance [mfp^-2 sr^-1 per unit beam power, green]")
+    fig.colorbar(im, ax=ax[0, :], shrink=0.8, label=f"radiance [{unit}^-2 sr^-1 per unit beam power, green]")
     fig.colorbar(dm, ax=ax[1, 1:], shrink=0.8, label="relative difference")
     for a in ax.ravel():
         a.set_xticks([])
@@ -257,7 +257,7 @@ def comparison_figures(out, name, G, images, centre, rc, gp, gpe, nb, rmax):
         a.plot(rc, mp, label=label)
     a.set_yscale("log")
     a.set_xlabel("image radius from the beam's entry point [pixels]")
-    a.set_ylabel("mean radiance over the annulus\n[mfp^-2 sr^-1 per unit beam power, green]")
+    a.set_ylabel(f"mean radiance over the annulus\n[{unit}^-2 sr^-1 per unit beam power, green]")
     a.set_title(name)
     a.legend()
     fig.savefig(out / f"{name}_profile.png", dpi=110)
