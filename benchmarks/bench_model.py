@@ -3,10 +3,11 @@ render that compiles or loads the numba kernels).
 
     python benchmarks/bench_model.py [--resolution 512] [--samples 1] [--lobe-model PATH]
 
-Fields diffusion and single (gather ray) in both example scenes; the lobe fields sg and de
-(gather point, reading ``--lobe-model``, default the packaged model) where the camera is
-inside the medium (the fog). Prints the seconds per render; the target is under a minute for
-512 x 512 on a 2-core machine.
+The methods of the model comparison (scatterlib.render.model_compare.methods_for): the lobe
+fields sg and de (reading ``--lobe-model``, default the packaged model) and diffusion gathered
+along the rays, the once-scattered light alone, and where the camera is inside the medium (the
+fog) the lobe fields and diffusion at the camera (gather point). Prints the seconds per render;
+the target is under a minute for 512 x 512 on a 2-core machine.
 """
 
 from __future__ import annotations
@@ -22,6 +23,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from scatterlib.render import parse_scene, render  # noqa: E402
+from scatterlib.render.model_compare import methods_for  # noqa: E402
 
 
 def main() -> None:
@@ -36,21 +38,17 @@ def main() -> None:
         path = ROOT / "examples" / "scenes" / f"{name}.yaml"
         d = yaml.safe_load(path.read_text())
         d["camera"]["resolution"] = [args.resolution, args.resolution]
-        runs = [{"field": "diffusion"}, {"field": "single"}]
-        if parse_scene(d, path=str(path)).container_at(d["camera"]["position"]) is not None:
-            runs += [{"field": f, "gather": "point", "model": lobe_model} for f in ("sg", "de")]
-        for run in runs:
-            d["integrator"] = {"type": "model", "samples": args.samples,
-                               **{k: v for k, v in run.items() if v is not None}}
+        for label, integ in methods_for(parse_scene(d, path=str(path)), lobe_model):
+            d["integrator"] = {**{k: v for k, v in integ.items() if v is not None},
+                               "samples": args.samples}
             sc = parse_scene(d, path=str(path))
             render(parse_scene(dict(d, camera=dict(d["camera"], resolution=[8, 8])),
                                path=str(path)))
             t0 = time.perf_counter()
             render(sc)
             sec = time.perf_counter() - t0
-            print(f"{name} {run['field']} ({run.get('gather', 'ray')}) "
-                  f"{args.resolution}x{args.resolution} samples {args.samples}: {sec:.2f} s")
-
+            print(f"{name} {label} {args.resolution}x{args.resolution} samples "
+                  f"{args.samples}: {sec:.2f} s", flush=True)
 
 if __name__ == "__main__":
     from scatterlib.errors import ScatterlibError

@@ -8,8 +8,11 @@ frame: rho = |(x, y)|, rho-hat = (x, y, 0)/rho, phi-hat = (-y, x, 0)/rho, so a d
 (wx, wy, wz) has wr = (x wx + y wy)/rho, wphi = (x wy - y wx)/rho. On the axis (rho = 0)
 rho-hat is taken as x-hat (wr = wx, wphi = wy).
 
-The field has no in-scattering integral (``inscatter``): the lobe model gives the radiance
-itself, read at the camera (``gather: point``).
+Its in-scattering (``inscatter``, for ``gather: ray``) is that of all the scattered light, so
+that the integrator's gather along a camera ray gives every order from the second on: the lobe's
+(p * L_lobe, orders 3+ at the camera; :mod:`scatterlib.lobes.inscatter`, tabulated exactly) plus
+that of the once-scattered light (p * L_1, order 2;
+:func:`scatterlib.theory.single.inscatter_single_pencil`).
 
 Models are read once per file (cached by path, modification time and size) and share the
 per-medium interpolation (:meth:`LobeModel.at`'s cache).
@@ -22,9 +25,10 @@ import os
 
 import numpy as np
 
+from scatterlib.lobes.inscatter import lobe_inscatter
 from scatterlib.lobes.lobemodel import LobeModel, LobeModelError
-from scatterlib.theory._params import TheoryParameterError
 from scatterlib.theory.beamfield import BeamField
+from scatterlib.theory.single import inscatter_single_pencil
 
 __all__ = ["LobeField", "SGField", "DEField", "load_model", "local_frame"]
 
@@ -83,6 +87,7 @@ class LobeField(BeamField):
     """
 
     orders = "2+"
+    inscatter_orders = "1+"
     uses_model = True
     lobe = ""
 
@@ -91,20 +96,34 @@ class LobeField(BeamField):
         self.model = model if isinstance(model, LobeModel) else load_model(model)
         self.medium = self.model.at(self.g, self.albedo, self.lobe)
 
-    def radiance(self, x, y, z, wx, wy, wz):
+    def _blocks(self, fn, x, y, z, wx, wy, wz):
+        """fn(rho, z, wr, wphi, wz) on the flattened local-frame arguments, in blocks of CHUNK
+        points (bounds the temporary arrays of a large image's evaluation)."""
         x, y, z, wx, wy, wz = np.broadcast_arrays(*(np.asarray(a, dtype=float)
                                                     for a in (x, y, z, wx, wy, wz)))
         rho, wr, wphi = local_frame(x, y, wx, wy)
         args = [a.ravel() for a in (rho, z, wr, wphi, wz)]
         out = np.empty(rho.size)
-        # blocks: bounds the temporary arrays of a large image's evaluation
         for a in range(0, rho.size, CHUNK):
-            out[a:a + CHUNK] = self.medium.log_radiance(*(v[a:a + CHUNK] for v in args))
-        return np.exp(out).reshape(rho.shape)
+            out[a:a + CHUNK] = fn(*(v[a:a + CHUNK] for v in args))
+        return out.reshape(rho.shape)
+
+    def radiance(self, x, y, z, wx, wy, wz):
+        return np.exp(self._blocks(self.medium.log_radiance, x, y, z, wx, wy, wz))
+
+    def _inscatter_local(self, rho, z, wr, wphi, wz):
+        p = self.medium.parameters(rho, z)
+        sp, cp = np.sin(p["theta_p"]), np.cos(p["theta_p"])
+        # angle between omega and the lobe axis, from |p - omega| (no cancellation near it)
+        half = 0.5 * np.sqrt((wr - sp) ** 2 + wphi ** 2 + (wz - cp) ** 2)
+        theta = 2.0 * np.arcsin(np.minimum(half, 1.0))
+        lobe = np.exp(lobe_inscatter(self.lobe, self.g).log_inscatter(p, theta))
+        return lobe + inscatter_single_pencil(rho, z, wr, wz, self.albedo, self.g)
 
     def inscatter(self, x, y, z, wx, wy, wz):
-        raise TheoryParameterError(f"the lobe field ({self.name}) has no in-scattering "
-                                   f"integral; use gather: point")
+        """p * (L_1 + L_lobe): the in-scattering of all the scattered light (module
+        docstring)."""
+        return self._blocks(self._inscatter_local, x, y, z, wx, wy, wz)
 
 
 class SGField(LobeField):

@@ -9,9 +9,8 @@ homogeneous medium from a radiance field of the pencil beam in an infinite mediu
   the camera rays), and no opaque surfaces or area lights;
 * one medium, albedo < 1 in every channel where the field is diffusion (its diffusion length
   is infinite at albedo 1);
-* for a field of the multiply scattered light only (orders 2+: the lobe fields sg and de),
-  ``gather: point``; for a field read from a model (sg, de), a model file that can be read and
-  covers the medium's (g, albedo) in every channel (the lobe model does not extrapolate).
+* for a field read from a model (sg, de), a model file that can be read and covers the
+  medium's (g, albedo) in every channel (the lobe model does not extrapolate).
 
 The camera and the beams' origins may be inside the container. Each failure is one line
 (``integrator: ...``).
@@ -81,10 +80,10 @@ def _check_field(scene, name: str, med) -> None:
 
     integ = scene.integrator
     cls = field_class(integ.field)
-    if cls.orders == "2+" and integ.gather != "point":
-        raise SceneError(f"integrator.gather: the {integ.field} field holds the multiply "
-                         f"scattered light only and has no in-scattering integral; use gather "
-                         f"'point' (camera inside the medium)")
+    if integ.gather == "ray" and cls.orders != "none" and cls.inscatter_orders != "1+":
+        raise SceneError(f"integrator.gather: the {integ.field} field has no in-scattering "
+                         f"integral of all scattered light; use gather 'point' (camera inside "
+                         f"the medium)")
     if not cls.uses_model:
         return
     from scatterlib.lobes.field import load_model

@@ -1,8 +1,9 @@
 """The model integrator against a Monte-Carlo ground truth (``scatterlib model render-compare``,
 benchmarks/compare_model.py): error measures, the comparison of one scene, its figures.
 
-* :func:`compare_scene`: per method (the lobe fields SG and DE with gather point where the camera
-  is inside the medium; diffusion, gather ray and point; the once-scattered light alone) the
+* :func:`compare_scene`: per method (the lobe fields SG and DE and diffusion, gathered along the
+  camera rays, and read at the camera (gather point) where the camera is inside the medium; the
+  once-scattered light alone) the
   relative RMS pixel error against a long light-tracer render (ground truth, its noise
   subtracted), the error of the radial profile around the image of the beam's entry point, the
   render time, and the light tracer's time to reach each method's error (its error, measured at
@@ -99,13 +100,16 @@ COLUMNS = ["scene", "method", "rel_rms_error", "profile_error", "seconds",
 
 
 def methods_for(scene, lobe_model: str | None):
-    """(label, integrator) of every model method for ``scene``: the lobe fields and diffusion at
-    the camera (gather point) only where the camera is inside the medium."""
-    methods = list(METHODS_ANYWHERE)
+    """(label, integrator) of every model method for ``scene``: the lobe fields gathered along
+    the rays, diffusion, the once-scattered light alone, and the lobe fields and diffusion at
+    the camera (gather point) where the camera is inside the medium."""
+    lobes = [(f"{f.upper()} (ray)", {"type": "model", "field": f, "gather": "ray",
+                                     "model": lobe_model}) for f in ("sg", "de")]
+    methods = lobes + list(METHODS_ANYWHERE)
     if scene.container_at(scene.camera.position) is not None:
-        lobes = [(f"{f.upper()} (point)", {"type": "model", "field": f, "gather": "point",
-                                           "model": lobe_model}) for f in ("sg", "de")]
-        methods = lobes + methods + [
+        points = [(f"{f.upper()} (point)", {"type": "model", "field": f, "gather": "point",
+                                            "model": lobe_model}) for f in ("sg", "de")]
+        methods = points + methods + [
             ("diffusion (point)", {"type": "model", "field": "diffusion", "gather": "point"})]
     return methods
 
@@ -147,8 +151,6 @@ def compare_scene(path, lobe_model: str | None, gt_time: float, lt_times, out, s
     rmax, nb = 0.5 * min(W, H), 16
     rc, gp, gpe = radial_profile(G, centre, nb, rmax, Ge)
     methods = methods_for(sc_lt, lobe_model)
-    if len(methods) == len(METHODS_ANYWHERE):
-        say(f"{name}: the camera is outside the medium: no lobe fields (they need gather point)")
     rows, images = [], {}
     for label, integ in methods:
         sc = load_scene(path, integ)

@@ -19,6 +19,11 @@ Each field says which scattering orders it holds (``orders``):
   in closed form, by the integrator);
 * ``"none"``: no field (the integrator renders the once-scattered light alone).
 
+and whose light its in-scattering integral (``inscatter``, used to gather along camera rays)
+covers (``inscatter_orders``): ``"1+"`` (all scattered light: gathered along a ray, every order
+from the second on) or ``"none"``. Diffusion has both ``1+``; the lobe fields hold orders 2+
+but their in-scattering adds that of the once-scattered light, so it is ``1+`` too.
+
 Why here and not in the renderer: a field is transport theory in mfp (no scene units, no
 colour channels), like :mod:`scatterlib.theory.pencil`, whose fluence and vector irradiance
 the diffusion field reuses.
@@ -50,12 +55,15 @@ class BeamField:
     Attributes:
         name: the field's name in scene files.
         orders: ``"1+"``, ``"2+"`` or ``"none"`` (module docstring).
+        inscatter_orders: ``"1+"`` or ``"none"``: the light whose in-scattering
+            :meth:`inscatter` gives (module docstring).
         albedo, g: the medium (single-scattering albedo, Henyey-Greenstein anisotropy).
         uses_model: the field is read from a model file (its constructor takes ``model``).
     """
 
     name = ""
     orders = "none"
+    inscatter_orders = "none"
     uses_model = False
 
     def __init__(self, albedo: float, g: float):
@@ -106,6 +114,7 @@ class DiffusionField(BeamField):
 
     name = "diffusion"
     orders = "1+"
+    inscatter_orders = "1+"
 
     def _parts(self, x, y, z, wx, wy, wz):
         x, y, z, wx, wy, wz = np.broadcast_arrays(*(np.asarray(a, dtype=float)

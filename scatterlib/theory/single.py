@@ -39,6 +39,7 @@ import math
 
 import numpy as np
 from numpy.polynomial.legendre import leggauss
+from numba import njit, prange
 from scipy.special import exprel, expn, gammainc
 
 from scatterlib.phase import hg_pdf
@@ -48,6 +49,7 @@ __all__ = [
     "fluence_single_pencil",
     "irradiance_single_pencil",
     "radiance_single_pencil",
+    "inscatter_single_pencil",
     "fluence_single_pencil_bins",
     "irradiance_single_pencil_bins",
     "fluence_single_pencil_theta_bins",
@@ -259,6 +261,96 @@ def radiance_single_pencil(rho, z, theta, albedo: float, g: float):
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
         val = albedo * hg_pdf(np.cos(theta), g) * np.exp(-z - rho * s / (1.0 + np.cos(theta))) / (rho * s)
     return np.where(inside, val, 0.0)
+
+
+# --------------------------------------------------------------------------- #
+# pencil beam: in-scattering of the once-scattered light (the source of order 2)
+# --------------------------------------------------------------------------- #
+#: Panels of the in-scattering integral (render grade: relative error below 1e-4, tested):
+#: uniform ones, and panels graded (ratio _RATIO) toward both ends and toward both sides of the
+#: phase function's peak.
+_INSCATTER_UNIFORM = 4
+_INSCATTER_DEPTH = 5
+_INSCATTER_NODES = 5
+#: mfp: positions nearer the beam line are moved out to this distance (phi_1 ~ 1/rho there).
+INSCATTER_RHO_MIN = 1e-6
+
+
+@njit(parallel=True, cache=True)
+def _inscatter_single_kernel(rho, z, wr, wz, g, xg, wg, n_uniform, depth, ratio, out):
+    nb = n_uniform + 1 + 4 * depth + 1
+    for i in prange(rho.size):
+        r = max(rho[i], INSCATTER_RHO_MIN)
+        length = math.atan2(r, -z[i])           # eps runs over (0, pi - psi0)
+        # the phase function's peak: omega' = (sin eps, -cos eps) along (wr, wz)
+        u_peak = math.atan2(wr[i], -wz[i]) / length
+        breaks = np.empty(nb)
+        k = 0
+        for j in range(n_uniform + 1):
+            breaks[k] = j / n_uniform
+            k += 1
+        q = 0.5
+        for _ in range(depth):
+            q *= ratio
+            breaks[k] = q
+            breaks[k + 1] = 1.0 - q
+            breaks[k + 2] = min(max(u_peak - q, 0.0), 1.0)
+            breaks[k + 3] = min(max(u_peak + q, 0.0), 1.0)
+            k += 4
+        breaks[k] = min(max(u_peak, 0.0), 1.0)
+        breaks.sort()
+        acc = 0.0
+        for j in range(nb - 1):
+            h = 0.5 * (breaks[j + 1] - breaks[j]) * length
+            if h <= 0.0:
+                continue
+            a = breaks[j] * length
+            for m in range(xg.size):
+                eps = a + h * (xg[m] + 1.0)
+                se, ce = math.sin(eps), math.cos(eps)
+                # e^{-rho / tan(eps/2)}, tan(eps/2) = sin eps / (1 + cos eps)
+                acc += (wg[m] * h * hg_pdf(-ce, g) * hg_pdf(wr[i] * se - wz[i] * ce, g)
+                        * math.exp(-r * (1.0 + ce) / se))
+        out[i] = acc * math.exp(-z[i]) / r
+
+
+def inscatter_single_pencil(rho, z, wr, wz, albedo: float, g: float):
+    """(p * L_1)(x, omega) = int p(omega' . omega) L_1(x, omega') d omega' [mfp^-2 sr^-1]: the
+    once-scattered light of the unit pencil beam, weighted by the phase function into the
+    direction omega; times the albedo, the source of the twice-scattered light.
+
+    With L_1 = Lambda delta(phi) (:func:`radiance_single_pencil`), in eps = pi - theta:
+
+        (p * L_1) = (a/rho) e^{-z} int_0^{pi - psi0} p(-cos eps) p(wr sin eps - wz cos eps)
+                    e^{-rho / tan(eps/2)} d eps,
+
+    integrated by composite Gauss-Legendre (a numba kernel, render grade: below 1e-4 relative)
+    on panels graded toward both ends and toward the peak of p(omega' . omega). Integrated
+    over omega it is phi_1 (the phase function is normalised), its first moment g E_1 (tested).
+
+    Args:
+        rho, z: position (mfp), broadcast with the direction; rho >= 0 (points nearer the beam
+            line than INSCATTER_RHO_MIN are moved out to it: phi_1 ~ 1/rho there).
+        wr, wz: the direction's components along rho-hat and z-hat (local frame; its
+            azimuthal component does not enter except through |omega| = 1).
+        albedo, g: the medium.
+
+    Returns:
+        ndarray of the broadcast shape.
+
+    Raises:
+        TheoryParameterError: albedo / g out of range, rho < 0, non-finite input.
+    """
+    albedo, g = _params(albedo, g)
+    rho = _rho(rho)
+    z, wr, wz = (_finite(v, n) for v, n in ((z, "z"), (wr, "wr"), (wz, "wz")))
+    rho, z, wr, wz = np.broadcast_arrays(rho, z, wr, wz)
+    out = np.empty(rho.size)
+    xg, wg = leggauss(_INSCATTER_NODES)
+    _inscatter_single_kernel(np.ascontiguousarray(rho).ravel(), np.ascontiguousarray(z).ravel(),
+                             np.ascontiguousarray(wr).ravel(), np.ascontiguousarray(wz).ravel(),
+                             g, xg, wg, _INSCATTER_UNIFORM, _INSCATTER_DEPTH, _RATIO, out)
+    return albedo * out.reshape(rho.shape)
 
 
 # --------------------------------------------------------------------------- #

@@ -1,7 +1,8 @@
 """The lobe model as the renderer's beam field (scatterlib.lobes.field, ``field: sg | de``):
 the beam frame -> the model's cylindrical frame, the registry, scene parsing of ``field`` and
-``model``, the refusals (gather ray, a medium outside the model, a missing model), and the
-model integrator's image built from it. On a small synthetic model (random smooth deviations
+``model``, the refusals (a field without in-scattering gathered along rays, a medium outside
+the model, a missing model), the in-scattering (p * (L_1 + L_lobe)), and the model
+integrator's image built from it. On a small synthetic model (random smooth deviations
 from the diffusion limit), saved to tmp_path where a scene file needs it."""
 
 from __future__ import annotations
@@ -81,8 +82,7 @@ def test_field_radiance_is_the_models(model, lobe):
 def test_registry_and_refusals(model):
     assert isinstance(make_field("sg", 0.9, 0.5, model=model), SGField)
     assert isinstance(make_field("de", 0.9, 0.5, model=model), DEField)
-    with pytest.raises(TheoryParameterError, match="no in-scattering integral; use gather: point"):
-        make_field("sg", 0.9, 0.5, model=model).inscatter(1.0, 0.0, 1.0, 0.0, 0.0, 1.0)
+    assert make_field("sg", 0.9, 0.5, model=model).inscatter_orders == "1+"
     with pytest.raises(TheoryParameterError, match="the diffusion field reads no model"):
         make_field("diffusion", 0.9, 0.5, model=model)
     with pytest.raises(LM.LobeModelError, match="outside the lobe model's range"):
@@ -134,8 +134,6 @@ def test_scene_field_and_model_path(tmp_path, model_file):
 
 
 BAD = [
-    ({"gather": "ray"}, "integrator.gather: the sg field holds the multiply scattered light only"),
-    ({"gather": None, "field": "de"}, "integrator.gather: the de field holds the multiply"),
     ({"field": "diffusion"}, "integrator.model: the diffusion field reads no model (only the "
                              "fields de, sg do)"),
     ({"model": "nothere.h5"}, "integrator.model: cannot read lobe model"),
@@ -216,3 +214,79 @@ def test_render_is_single_plus_the_field_at_the_camera(tmp_path, model_file, lob
     for c in range(3):
         np.testing.assert_allclose(diff[..., c], want, rtol=1e-9)
     assert np.all(single[..., 1] >= 0) and np.all(want > 0)
+
+
+class _NoInscatterField(LobeField):
+    """A field of the multiply scattered light without an in-scattering integral (none ships
+    today; the check must still hold for one)."""
+
+    name = "noinscatter"
+    lobe = "sg"
+    inscatter_orders = "none"
+
+
+def test_gather_ray_needs_an_inscattering_of_all_light(tmp_path, capsys, model_file, monkeypatch):
+    from scatterlib.theory import beamfield
+
+    monkeypatch.setitem(beamfield.FIELDS, "noinscatter", _NoInscatterField)
+    path = write_scene(tmp_path, field="noinscatter", gather="ray")
+    assert main(["render", str(path), "-o", str(tmp_path / "o.h5"), "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert "integrator.gather: the noinscatter field has no in-scattering integral of all " \
+           "scattered light; use gather 'point'" in err, err
+    path = write_scene(tmp_path, field="noinscatter", gather="point")
+    assert load_scene(path).integrator.field == "noinscatter"
+
+
+@pytest.mark.parametrize("lobe", LM.MODELS)
+def test_inscatter_is_the_phase_weighted_lobe_plus_single(model, lobe):
+    """inscatter(x, w) = int p_HG(w . w') L_lobe(x, w') dw' + (p * L_1)(x, w): the first term
+    by brute force, a Gauss-Legendre x uniform product rule over the sphere of directions in
+    the beam frame applied to the field's own radiance (independent of the tabulated
+    convolution), at points where the lobe is broad; 1 % (the table's DE accuracy)."""
+    from scatterlib.phase import hg_pdf
+    from scatterlib.theory.single import inscatter_single_pencil
+
+    g, albedo = 0.5, 0.9
+    fld = make_field(lobe, albedo, g, model=model)
+    mu, wmu = np.polynomial.legendre.leggauss(160)
+    ph = (np.arange(320) + 0.5) * 2 * math.pi / 320
+    s = np.sqrt(1 - mu ** 2)
+    dirs = np.stack([s[:, None] * np.cos(ph), s[:, None] * np.sin(ph),
+                     np.broadcast_to(mu[:, None], (160, 320))], axis=-1).reshape(-1, 3)
+    wq = (wmu[:, None] * np.full(320, 2 * math.pi / 320)).ravel()
+    rng = np.random.default_rng(3)
+    for x, y, z in [(1.5, 0.5, 2.0), (0.0, 2.5, 4.0), (-2.0, -1.0, -0.5), (3.0, 1.0, 6.0)]:
+        lobe_l = fld.radiance(x, y, z, dirs[:, 0], dirs[:, 1], dirs[:, 2])
+        for _ in range(3):
+            w = rng.standard_normal(3)
+            w /= np.linalg.norm(w)
+            want = np.sum(wq * hg_pdf(dirs @ w, g) * lobe_l)
+            rho = math.hypot(x, y)
+            wr = (x * w[0] + y * w[1]) / rho
+            got = float(fld.inscatter(x, y, z, *w)) - float(
+                inscatter_single_pencil(rho, z, wr, w[2], albedo, g))
+            assert got == pytest.approx(want, rel=1e-2), (x, y, z, w)
+
+
+@pytest.mark.parametrize("lobe", LM.MODELS)
+def test_gather_ray_renders_the_camera_outside(tmp_path, model_file, lobe):
+    """The lobe fields gathered along rays: the image is the once-scattered light plus the
+    gathered in-scattering, finite and positive where the rays cross the medium, the camera
+    outside it (a half-space seen from above)."""
+    d = copy.deepcopy(FOG)
+    d["camera"] = {"type": "perspective", "position": [0, -3, 3], "look_at": [0, 0, -1],
+                   "up": [0, 0, 1], "fov": 40, "resolution": [6, 5]}
+    d["shapes"] = [{"type": "halfspace", "point": [0, 0, 0], "normal": [0, 0, 1],
+                    "interior": "m"}]
+    d["lights"] = [{"type": "beam", "origin": [0, 0, 2], "direction": [0, 0, -1], "power": 1.0}]
+    d["integrator"] = {"type": "model", "field": lobe, "gather": "ray", "model": "lobes.h5",
+                       "nodes": 8}
+    path = tmp_path / "half.yaml"
+    path.write_text(yaml.safe_dump(d))
+    img = render(load_scene(path)).image
+    d["integrator"] = {"type": "model", "field": "single", "gather": "ray", "nodes": 8}
+    path.write_text(yaml.safe_dump(d))
+    single = render(load_scene(path)).image
+    assert np.all(np.isfinite(img))
+    assert np.all(img - single > 0)

@@ -10,8 +10,9 @@ cut by the container. A pixel is (docs/render.md, "The model integrator"):
   (:mod:`scatterlib.render.integrators.beam_single`);
 * ``gather: ray`` (default): plus int_{t_in}^{t_out} e^{-sigma_t (t - t_in)} sigma_s
   (p * L_field)(x(t), -d) dt along each camera ray (x(t) = o + t d inside the medium): the
-  field is the source of the second and later scatterings (a field of all scattered light,
-  orders ``1+``). The integral is a fixed Gauss-Legendre rule on each side of the ray's
+  field's in-scattering of all scattered light (``inscatter_orders`` ``1+``: diffusion, and
+  the lobe fields, whose in-scattering adds that of the once-scattered light) is the source of
+  the second and later scatterings. The integral is a fixed Gauss-Legendre rule on each side of the ray's
   closest approach c to the beam, in v with t = c +- w sinh(v) (w the distance of closest
   approach, at least ``W_MIN`` mfp), which resolves the field's peak near the beam;
 * ``gather: point``: instead the field's radiance L_field(x_cam, -d) at the ray's origin
@@ -147,7 +148,8 @@ def gather_ray(field, rays, frame, b, e, s_len, st, nodes):
     int e^{-st (t - t_in)} st * albedo * (p * L)(st R (x(t) - b), -d) st^2 dt (scene units).
 
     Args:
-        field: a beam field (orders 1+) of this channel's albedo and g.
+        field: a beam field of this channel's albedo and g whose in-scattering covers all
+            scattered light (``inscatter_orders`` ``1+``).
         rays: (n, 9) rows of :func:`camera_rays`.
         frame: world -> beam-frame rotation (3, 3); b: the field's origin (world); e: beam
             direction; s_len: beam length in the medium; st: the channel's sigma_t.
@@ -265,10 +267,6 @@ def render_model(scene, pk, progress=None):
             fields[tuple(chans)] = (make_field(integ.field, alb, g, model=integ.model), st)
         if any(f.orders == "2+" for f, _ in fields.values()):
             add_single = True
-            if integ.gather == "ray":
-                raise ScatterlibError(f"integrator.field: {integ.field!r} holds the multiply "
-                                      f"scattered light only; gather 'ray' needs a field of all "
-                                      f"scattered light; use gather 'point'")
         if add_single:
             beam_single(img, cam, b[0], b[1], b[2], e[0], e[1], e[2], s_len, power, m, k,
                         0.25 / float(np.max(medium.sigma_t)), xg, wg, pk.shp_i, pk.shp_f,
