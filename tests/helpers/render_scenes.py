@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from scipy import stats
 
 from scatterlib.render import parse_scene
 
@@ -73,3 +74,13 @@ def block_z(a, b, blocks=4, rel=0.1):
     ok = (ea < rel * np.abs(va)) & (eb < rel * np.abs(vb)) & ~exact
     z = (va - vb)[ok] / np.sqrt(ea ** 2 + eb ** 2)[ok]
     return z
+
+
+def pixel_chi2(image, err, exact, nu):
+    """Sum of squared normal scores of (image - exact) / err, each Student-t with ``nu``
+    degrees of freedom; returns (chi2, number of pixels, p-value of chi^2_n)."""
+    t = (image - exact) / err
+    p = stats.t.sf(np.abs(t), nu)
+    z = stats.norm.isf(np.maximum(p, 1e-300))
+    chi2 = float(np.sum(z ** 2))
+    return chi2, t.size, float(stats.chi2.sf(chi2, t.size))

@@ -33,6 +33,7 @@ import pytest
 from scipy import stats
 
 from scatterlib.render import parse_scene, render
+from tests.helpers.render_scenes import pixel_chi2
 
 CHI2_FALSE_ALARM = 1e-3
 Z_TOTAL = 3.0           # |z| of the image total: false-alarm rate 2.7e-3 (normal)
@@ -69,16 +70,6 @@ def beam_scene(name, integrator, spp=4096, seed=5):
         "camera": dict(cam, resolution=[16, 16], spp=spp, seed=seed),
         "media": MEDIUM, "shapes": [geo["shape"]], "lights": [geo["beam"]],
         "integrator": integrator})
-
-
-def pixel_chi2(image, err, exact, nu):
-    """Sum of squared normal scores of (image - exact) / err, each Student-t with ``nu``
-    degrees of freedom; returns (chi2, number of pixels, p-value of chi^2_n)."""
-    t = (image - exact) / err
-    p = stats.t.sf(np.abs(t), nu)
-    z = stats.norm.isf(np.maximum(p, 1e-300))
-    chi2 = float(np.sum(z ** 2))
-    return chi2, t.size, float(stats.chi2.sf(chi2, t.size))
 
 
 def compare_single(name, break_note=""):

@@ -287,3 +287,16 @@ def test_ray_gather_and_point_read_agree_far_from_the_source():
     r20, r40 = _ray_over_point(20.0, alb, g), _ray_over_point(40.0, alb, g)
     dev20, dev40 = abs(r20 - limit), abs(r40 - limit)
     assert dev40 < 0.5 * dev20, (r20, r40, limit)
+
+
+def test_band_pixels_are_the_beams_image_and_its_neighbours():
+    from scatterlib.render.integrators.model import BAND_WIDTH, band_pixels
+
+    W, H = 7, 5
+    single = np.zeros((W * H, 3))
+    single[2 * W + 3, 1] = 1.0                       # one lit pixel (ix 3, iy 2), green only
+    got = set(band_pixels(single, W, H).tolist())
+    want = {iy * W + ix for iy in range(2 - BAND_WIDTH, 3 + BAND_WIDTH)
+            for ix in range(3 - BAND_WIDTH, 4 + BAND_WIDTH)}
+    assert got == want
+    assert band_pixels(np.zeros((W * H, 3)), W, H).size == 0

@@ -323,5 +323,10 @@ def test_model_outputs(paths, config):
         for scene in scenes:
             for kind in ("compare", "profile"):
                 assert (folder / f"{scene}_{kind}.png").stat().st_size > 5_000
-        # the lobe fields ran where the camera is inside the medium (the fog scene)
-        assert {"SG (point)", "DE (point)"} <= {r["method"] for r in rows if r["scene"] == "model_fog_beam"}
+        # the lobe fields ran along the rays in every scene, at the camera where it is inside
+        # the medium (the fog scene)
+        for scene in scenes:
+            assert {"SG (ray)", "DE (ray)"} <= {r["method"] for r in rows if r["scene"] == scene}
+        if "model_fog_beam" in scenes:
+            assert {"SG (point)", "DE (point)"} <= {r["method"] for r in rows
+                                                    if r["scene"] == "model_fog_beam"}

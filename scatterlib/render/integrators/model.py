@@ -20,7 +20,8 @@ cut by the container. A pixel is (docs/render.md, "The model integrator"):
   scattered light only (orders ``2+``).
 
 The uncollided beam is never seen (a beam is invisible to the camera, as in the tracers).
-Sub-pixel rays: a regular ``samples`` x ``samples`` grid per pixel. Deterministic: the same
+Sub-pixel rays: a regular ``samples`` x ``samples`` grid per pixel; BAND_FACTOR times finer in
+the band round the beam's image for fields of orders 2+ gathered along rays. Deterministic: the same
 scene gives the same image; ``image_err`` is zero (the quadrature error is not estimated;
 tests check it against adaptive quadrature).
 """
@@ -47,6 +48,13 @@ W_MIN = 0.02          # mfp: narrowest closest-approach width of the ray quadrat
 TAIL = 40.0           # mfp: rays and beams are cut after this many mfp (e^-40 ~ 4e-18)
 CHUNK = 8192          # rays per numpy block of field evaluations
 GATHERS = ("ray", "point")
+# The pixels the beam's image crosses and their neighbours (BAND_WIDTH pixels round them) get
+# BAND_FACTOR^2 times the sub-pixel rays when a field of orders 2+ is gathered along rays: its
+# in-scattering holds that of the once-scattered light, p * L_1 ~ 1/rho near the beam, whose
+# gathered image has a ridge along the beam's image that regular sub-pixel rays resolve only
+# slowly (docs/render.md, "The lobe fields gathered along rays").
+BAND_FACTOR = 4
+BAND_WIDTH = 1
 
 
 @njit(**JIT)
@@ -87,15 +95,15 @@ def segment_in(k, ox, oy, oz, dx, dy, dz, eps, shp_i, shp_f, tri, bvh_f, bvh_i):
 
 
 @njit(parallel=True, **JIT)
-def camera_rays(cam, n_sub, k, eps, shp_i, shp_f, tri, bvh_f, bvh_i):
-    """Every pixel's n_sub x n_sub rays (regular sub-pixel grid): (nray, 9) rows
-    o(3), d(3), t_in, t_out, starts_inside (1.0 / 0.0) for container k; ray
-    p * n_sub^2 + j belongs to pixel p."""
+def camera_rays(cam, n_sub, pixels, k, eps, shp_i, shp_f, tri, bvh_f, bvh_i):
+    """The n_sub x n_sub rays (regular sub-pixel grid) of each pixel in ``pixels`` (indices
+    iy * W + ix): (len(pixels) * n_sub^2, 9) rows o(3), d(3), t_in, t_out, starts_inside
+    (1.0 / 0.0) for container k; ray i * n_sub^2 + j belongs to pixels[i]."""
     W = int(cam[C_W])
-    H = int(cam[C_H])
     ns2 = n_sub * n_sub
-    out = np.empty((W * H * ns2, 9))
-    for p in prange(W * H):
+    out = np.empty((pixels.size * ns2, 9))
+    for i in prange(pixels.size):
+        p = pixels[i]
         ix = p % W
         iy = p // W
         for j in range(ns2):
@@ -104,7 +112,7 @@ def camera_rays(cam, n_sub, k, eps, shp_i, shp_f, tri, bvh_f, bvh_i):
             ox, oy, oz, dx, dy, dz = camera_ray(cam, fx, fy)
             t0, t1, ins = segment_in(k, ox, oy, oz, dx, dy, dz, eps, shp_i, shp_f, tri,
                                      bvh_f, bvh_i)
-            r = out[p * ns2 + j]
+            r = out[i * ns2 + j]
             r[0], r[1], r[2], r[3], r[4], r[5] = ox, oy, oz, dx, dy, dz
             r[6], r[7], r[8] = t0, t1, 1.0 if ins else 0.0
     return out
@@ -194,6 +202,16 @@ def point_radiance(field, rays, frame, b, st):
     return field.radiance(q[:, 0], q[:, 1], q[:, 2], wd[:, 0], wd[:, 1], wd[:, 2]) * st * st
 
 
+def band_pixels(single, W, H):
+    """Indices of the pixels where the once-scattered light ``single`` (npix, 3) is nonzero (the
+    beam's image) and of those within BAND_WIDTH pixels of them (8-neighbourhood)."""
+    from scipy import ndimage
+
+    mask = (single > 0).any(axis=1).reshape(H, W)
+    mask = ndimage.binary_dilation(mask, structure=np.ones((3, 3), bool), iterations=BAND_WIDTH)
+    return np.flatnonzero(mask).astype(np.int64)
+
+
 def channels(medium):
     """Groups of identical channels: list of (channel indices, sigma_t, albedo, g)."""
     out = []
@@ -211,7 +229,8 @@ def channels(medium):
 def warm(pk) -> None:
     """Compile (first use) or load the numba kernels on a 1 x 1 dummy call."""
     xg, wg = _gauss(2)
-    camera_rays(pk.cam[:].copy(), 1, 0, 1e-7, pk.shp_i, pk.shp_f, pk.tri, pk.bvh_f, pk.bvh_i)
+    camera_rays(pk.cam[:].copy(), 1, np.zeros(1, np.int64), 0, 1e-7, pk.shp_i, pk.shp_f, pk.tri,
+                pk.bvh_f, pk.bvh_i)
     beam_single(np.zeros((int(pk.cam[C_W] * pk.cam[C_H]), 3)), pk.cam, 0.0, 0.0, 0.0, 0.0,
                 0.0, 1.0, 0.0, np.zeros(3), 0, 0, 1.0, xg, wg, pk.shp_i, pk.shp_f, pk.med,
                 pk.tri, pk.bvh_f, pk.bvh_i, 1e-7)
@@ -243,7 +262,8 @@ def render_model(scene, pk, progress=None):
     eps = float(pk.par[0])
     img = np.zeros((npix, 3))
     n_sub = integ.samples
-    rays = camera_rays(cam, n_sub, k, eps, pk.shp_i, pk.shp_f, pk.tri, pk.bvh_f, pk.bvh_i)
+    rays = camera_rays(cam, n_sub, np.arange(npix, dtype=np.int64), k, eps, pk.shp_i, pk.shp_f,
+                       pk.tri, pk.bvh_f, pk.bvh_i)
     if integ.gather == "point" and not np.all(rays[:, 8] == 1.0):
         raise ScatterlibError("integrator.gather: 'point' reads the field at the camera, "
                               "which must be inside the medium; use gather 'ray'")
@@ -267,12 +287,20 @@ def render_model(scene, pk, progress=None):
             fields[tuple(chans)] = (make_field(integ.field, alb, g, model=integ.model), st)
         if any(f.orders == "2+" for f, _ in fields.values()):
             add_single = True
+        single = np.zeros((npix, 3))
         if add_single:
-            beam_single(img, cam, b[0], b[1], b[2], e[0], e[1], e[2], s_len, power, m, k,
+            beam_single(single, cam, b[0], b[1], b[2], e[0], e[1], e[2], s_len, power, m, k,
                         0.25 / float(np.max(medium.sigma_t)), xg, wg, pk.shp_i, pk.shp_f,
                         pk.med, pk.tri, pk.bvh_f, pk.bvh_i, eps)
+            img += single
         if field_single:
             continue
+        band = np.zeros(0, np.int64)
+        if integ.gather == "ray" and any(f.orders == "2+" for f, _ in fields.values()):
+            band = band_pixels(single, W, H)
+            n_band = n_sub * BAND_FACTOR
+            band_rays = camera_rays(cam, n_band, band, k, eps, pk.shp_i, pk.shp_f, pk.tri,
+                                    pk.bvh_f, pk.bvh_i)
         for chans, (fld, st) in fields.items():
             if progress:
                 progress(f"model: {fld.name} field, channels {list(chans)}")
@@ -281,6 +309,9 @@ def render_model(scene, pk, progress=None):
             else:
                 v = point_radiance(fld, rays, frame, b, st)
             v = v.reshape(npix, n_sub * n_sub).mean(axis=1)
+            if band.size:
+                v[band] = gather_ray(fld, band_rays, frame, b, e, s_len, st, integ.nodes
+                                     ).reshape(band.size, n_band * n_band).mean(axis=1)
             for c in chans:
                 img[:, c] += power[c] * v
     return img
