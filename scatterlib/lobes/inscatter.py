@@ -50,7 +50,8 @@ SG_LOG_LAMBDA = np.arange(-7.0, 12.0 + 1e-9, 0.1)
 DE_KAPPA_EPS = 1e-2
 DE_LOG_KAPPA = np.arange(math.log(DE_KAPPA_EPS), 8.5 + 1e-9, 0.1)
 DE_GAMMA = 3.0 * np.sinh(np.linspace(-math.asinh(50.0 / 3.0), math.asinh(50.0 / 3.0), 81))
-THETA_STEP = 0.04        # step in asinh(Theta / w) of the Theta grid
+# Theta grid: steps THETA_STEP sqrt(w^2 + Theta^2), w = 1 - |g| (about uniform in asinh(Theta / w))
+THETA_STEP = 0.04
 THETA_MAX_STEP = 0.02    # and no step wider than this (rad)
 # quadrature over theta': one set of Gauss-Legendre panels for every Theta, uniform ones no
 # wider than half the phase function's peak width (1 - g) (the kernel's peak sits at
