@@ -6,7 +6,7 @@
 The same as `scatterlib model render-compare` (scatterlib/render/model_compare.py) on the
 example scenes examples/scenes/NAME.yaml: per scene and method (the lobe fields SG and DE
 gathered along the rays, and at the camera (gather point) where it is inside the medium;
-diffusion, gather ray and point; the once-scattered light alone) the relative RMS pixel error against a long light-tracer render,
+diffusion and Grosjean, gather ray and point; the once-scattered light alone) the relative RMS pixel error against a long light-tracer render,
 the radial profile's error, the render time and the light tracer's time to the same error.
 Writes DIR/SCENE_compare.png, DIR/SCENE_profile.png and DIR/results.csv; progress on stderr.
 """

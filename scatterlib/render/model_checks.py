@@ -7,8 +7,8 @@ homogeneous medium from a radiance field of the pencil beam in an infinite mediu
 * exactly one shape, a container of type halfspace, slab, sphere or box (convex: a camera ray
   crosses it in one segment) with an index-matched boundary (no refraction of the beam or
   the camera rays), and no opaque surfaces or area lights;
-* one medium, albedo < 1 in every channel where the field is diffusion (its diffusion length
-  is infinite at albedo 1);
+* one medium, albedo < 1 in every channel where the field is diffusion or Grosjean (their
+  diffusion length is infinite at albedo 1);
 * for a field read from a model (sg, de), a model file that can be read and covers the
   medium's (g, albedo) in every channel (the lobe model does not extrapolate).
 
@@ -60,9 +60,11 @@ def check_model_scene(scene) -> None:
         raise SceneError(f"media.{extra}: the model integrator renders one medium; remove the "
                          f"unused ones")
     med = scene.media[s.interior]
-    if scene.integrator.field == "diffusion" and np.any(med.albedo >= 1.0):
-        raise SceneError(f"media.{s.interior}: the diffusion field needs albedo < 1 in every "
-                         f"channel (sigma_a > 0), got {med.albedo.tolist()}")
+    from scatterlib.theory.beamfield import field_class
+
+    if field_class(scene.integrator.field).needs_absorption and np.any(med.albedo >= 1.0):
+        raise SceneError(f"media.{s.interior}: the {scene.integrator.field} field needs albedo < 1 "
+                         f"in every channel (sigma_a > 0), got {med.albedo.tolist()}")
     _check_field(scene, s.interior, med)
     if scene.integrator.gather == "point" and not _camera_inside(scene.camera, s):
         raise SceneError("integrator.gather: 'point' reads the field at the camera, which must "

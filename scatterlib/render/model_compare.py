@@ -1,9 +1,9 @@
 """The model integrator against a Monte-Carlo ground truth (``scatterlib model render-compare``,
 benchmarks/compare_model.py): error measures, the comparison of one scene, its figures.
 
-* :func:`compare_scene`: per method (the lobe fields SG and DE and diffusion, gathered along the
-  camera rays, and read at the camera (gather point) where the camera is inside the medium; the
-  once-scattered light alone) the
+* :func:`compare_scene`: per method (the lobe fields SG and DE, diffusion and Grosjean, gathered
+  along the camera rays, and read at the camera (gather point) where the camera is inside the
+  medium; the once-scattered light alone) the
   relative RMS pixel error against a long light-tracer render (ground truth, its noise
   subtracted), the error of the radial profile around the image of the beam's entry point, the
   render time, and the light tracer's time to reach each method's error (its error, measured at
@@ -93,6 +93,7 @@ def time_to_error(times, errors, target: float):
 
 
 METHODS_ANYWHERE = [("diffusion", {"type": "model", "field": "diffusion", "gather": "ray"}),
+                    ("Grosjean", {"type": "model", "field": "grosjean", "gather": "ray"}),
                     ("single", {"type": "model", "field": "single", "gather": "ray"})]
 COLUMNS = ["scene", "method", "rel_rms_error", "profile_error", "seconds",
            "light_tracer_seconds_to_same_error", "light_tracer_error_exponent", "gt_noise",
@@ -101,8 +102,8 @@ COLUMNS = ["scene", "method", "rel_rms_error", "profile_error", "seconds",
 
 def methods_for(scene, lobe_model: str | None):
     """(label, integrator) of every model method for ``scene``: the lobe fields gathered along
-    the rays, diffusion, the once-scattered light alone, and the lobe fields and diffusion at
-    the camera (gather point) where the camera is inside the medium."""
+    the rays, diffusion, Grosjean, the once-scattered light alone, and the lobe fields,
+    diffusion and Grosjean at the camera (gather point) where the camera is inside the medium."""
     lobes = [(f"{f.upper()} (ray)", {"type": "model", "field": f, "gather": "ray",
                                      "model": lobe_model}) for f in ("sg", "de")]
     methods = lobes + list(METHODS_ANYWHERE)
@@ -110,7 +111,8 @@ def methods_for(scene, lobe_model: str | None):
         points = [(f"{f.upper()} (point)", {"type": "model", "field": f, "gather": "point",
                                             "model": lobe_model}) for f in ("sg", "de")]
         methods = points + methods + [
-            ("diffusion (point)", {"type": "model", "field": "diffusion", "gather": "point"})]
+            ("diffusion (point)", {"type": "model", "field": "diffusion", "gather": "point"}),
+            ("Grosjean (point)", {"type": "model", "field": "grosjean", "gather": "point"})]
     return methods
 
 

@@ -28,11 +28,10 @@ Why here and not in the renderer: a field is transport theory in mfp (no scene u
 colour channels), like :mod:`scatterlib.theory.pencil`, whose fluence and vector irradiance
 the diffusion field reuses.
 
-Grosjean's approximation (:mod:`scatterlib.theory.grosjean`) is not offered as a field: the
-theory module has it for the isotropic point source only (whose first-collision source is
-isotropic, and whose D_G preserves the point source's <r^2>); a pencil version would put the
-first-collision source on the line of the beam with forward-peaked emission, an approximation
-scatterlib does not define.
+Grosjean's approximation (``grosjean``) is offered for the pencil as the theory module defines
+it (:func:`scatterlib.theory.pencil.fluence_irradiance_pencil_grosjean`): the exact uncollided
+beam and the first collisions on the beam's line, each a diffusion point source of Grosjean's
+D_G, isotropic (the first collisions' forward-peaked emission enters only through D_G).
 """
 
 from __future__ import annotations
@@ -42,9 +41,14 @@ import math
 import numpy as np
 
 from scatterlib.theory._params import TheoryParameterError, check_albedo_g
-from scatterlib.theory.pencil import fluence_pencil_diffusion, irradiance_pencil_diffusion
+from scatterlib.theory.pencil import (
+    fluence_irradiance_pencil_grosjean,
+    fluence_pencil_diffusion,
+    irradiance_pencil_diffusion,
+)
 
-__all__ = ["BeamField", "DiffusionField", "NoField", "FIELDS", "field_class", "make_field"]
+__all__ = ["BeamField", "P1Field", "DiffusionField", "GrosjeanField", "NoField", "FIELDS",
+           "field_class", "make_field"]
 
 FOUR_PI = 4.0 * math.pi
 
@@ -59,12 +63,14 @@ class BeamField:
             :meth:`inscatter` gives (module docstring).
         albedo, g: the medium (single-scattering albedo, Henyey-Greenstein anisotropy).
         uses_model: the field is read from a model file (its constructor takes ``model``).
+        needs_absorption: the field needs albedo < 1 (a diffusion length).
     """
 
     name = ""
     orders = "none"
     inscatter_orders = "none"
     uses_model = False
+    needs_absorption = False
 
     def __init__(self, albedo: float, g: float):
         self.albedo, self.g = check_albedo_g(albedo, g)
@@ -100,28 +106,26 @@ class NoField(BeamField):
     inscatter = radiance
 
 
-class DiffusionField(BeamField):
-    """Classical diffusion of the pencil beam (:mod:`scatterlib.theory.pencil`) as radiance:
-    L = phi / (4 pi) + 3 E . omega / (4 pi), phi and E = (E_rho, E_z) of the diffusion
-    source of strength albedo at depth 1/sigma_t' (the uncollided beam excluded).
+class P1Field(BeamField):
+    """A field of diffusion theory as radiance: L = phi / (4 pi) + 3 E . omega / (4 pi) from the
+    fluence phi and vector irradiance E = (E_rho, E_z) of :meth:`moments`; phase-weighted
+    (Henyey-Greenstein, whose first Legendre moment is g): p * L = phi / (4 pi) +
+    3 g E . omega / (4 pi). The P1 radiance is negative where 3 |E| > phi (near the source); it
+    is used as it is. Orders 1+ (the diffusion source carries all light the beam scatters)."""
 
-    Phase-weighted (Henyey-Greenstein, whose first Legendre moment is g):
-    p * L = phi / (4 pi) + 3 g E . omega / (4 pi). The P1 radiance is negative where
-    3 |E| > phi (within about a transport mean free path of the source point); it is used as
-    it is. At the source point itself (rho = 0, z = 1/sigma_t') the field is singular
-    (TheoryParameterError).
-    """
-
-    name = "diffusion"
     orders = "1+"
     inscatter_orders = "1+"
+    needs_absorption = True
+
+    def moments(self, rho, z):
+        """(phi, E_rho, E_z) at (rho, z) in the beam frame, mfp (the uncollided beam excluded)."""
+        raise NotImplementedError
 
     def _parts(self, x, y, z, wx, wy, wz):
         x, y, z, wx, wy, wz = np.broadcast_arrays(*(np.asarray(a, dtype=float)
                                                     for a in (x, y, z, wx, wy, wz)))
         rho = np.hypot(x, y)
-        phi = fluence_pencil_diffusion(rho, z, self.albedo, self.g)
-        e_rho, e_z = irradiance_pencil_diffusion(rho, z, self.albedo, self.g)
+        phi, e_rho, e_z = self.moments(rho, z)
         with np.errstate(invalid="ignore", divide="ignore"):
             w_rho = np.where(rho > 0, (x * wx + y * wy) / np.where(rho > 0, rho, 1.0), 0.0)
         return phi, e_rho * w_rho + e_z * wz
@@ -135,9 +139,32 @@ class DiffusionField(BeamField):
         return (phi + 3.0 * self.g * e_w) / FOUR_PI
 
 
+class DiffusionField(P1Field):
+    """Classical diffusion of the pencil beam (:mod:`scatterlib.theory.pencil`): phi and E of
+    the diffusion source of strength albedo at depth 1/sigma_t'. At the source point itself
+    (rho = 0, z = 1/sigma_t') the field is singular (TheoryParameterError)."""
+
+    name = "diffusion"
+
+    def moments(self, rho, z):
+        phi = fluence_pencil_diffusion(rho, z, self.albedo, self.g)
+        return (phi, *irradiance_pencil_diffusion(rho, z, self.albedo, self.g))
+
+
+class GrosjeanField(P1Field):
+    """Grosjean's approximation of the pencil beam (:func:`scatterlib.theory.pencil.
+    fluence_irradiance_pencil_grosjean`): the first collisions on the beam's line, each a
+    diffusion point source of Grosjean's D_G. Needs albedo < 1."""
+
+    name = "grosjean"
+
+    def moments(self, rho, z):
+        return fluence_irradiance_pencil_grosjean(rho, z, self.albedo, self.g)
+
+
 # name -> class, or "module:attribute" of a field defined elsewhere (imported on first use:
 # the lobe fields import this module, so this module must not import them)
-FIELDS = {"diffusion": DiffusionField, "single": NoField,
+FIELDS = {"diffusion": DiffusionField, "grosjean": GrosjeanField, "single": NoField,
           "sg": "scatterlib.lobes.field:SGField", "de": "scatterlib.lobes.field:DEField"}
 
 

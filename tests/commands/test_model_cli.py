@@ -153,7 +153,8 @@ def test_render_compare(sweep, built, tmp_path, capsys):
     assert main(argv + ["--gt-time", "2", "--lt-times", "0.5,1"]) == 0
     rows = list(csv.DictReader(line for line in open(out / "results.csv") if not line.startswith("#")))
     assert {r["method"] for r in rows} == {"SG (point)", "DE (point)", "SG (ray)", "DE (ray)",
-                                           "diffusion", "single", "diffusion (point)"}
+                                           "diffusion", "Grosjean", "single", "diffusion (point)",
+                                           "Grosjean (point)"}
     assert all(math.isfinite(float(r["rel_rms_error"])) for r in rows)
     assert (out / "model_fog_beam_compare.png").is_file() and (out / "model_fog_beam_profile.png").is_file()
     capsys.readouterr()
