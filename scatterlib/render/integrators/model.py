@@ -1,5 +1,5 @@
 """Model integrator: beams in one homogeneous medium rendered from a radiance field, without
-random walks (``integrator: {type: model, field: diffusion | single | sg | de, ...}``).
+random walks (``integrator: {type: model, field: diffusion | grosjean | single | sg | de, ...}``).
 
 For every beam the medium is taken as infinite (the field of
 :mod:`scatterlib.theory.beamfield`, a pencil entering at the beam's entry point along its
