@@ -10,10 +10,10 @@ cut by the container. A pixel is (docs/render.md, "The model integrator"):
   (:mod:`scatterlib.render.integrators.beam_single`);
 * ``gather: ray`` (default): plus int_{t_in}^{t_out} e^{-sigma_t (t - t_in)} sigma_s
   (p * L_field)(x(t), -d) dt along each camera ray (x(t) = o + t d inside the medium): the
-  field's in-scattering of all scattered light (``inscatter_orders`` ``1+``: diffusion, and
-  the lobe fields, whose in-scattering adds that of the once-scattered light) is the source of
-  the second and later scatterings. The integral is a fixed Gauss-Legendre rule on each side of the ray's
-  closest approach c to the beam, in v with t = c +- w sinh(v) (w the distance of closest
+  field's in-scattering of all scattered light (``inscatter_orders`` ``1+``: diffusion,
+  Grosjean, and the lobe fields, whose in-scattering adds that of the once-scattered light) is
+  the source of the second and later scatterings. The integral is a fixed Gauss-Legendre rule
+  on each side of the ray's closest approach c to the beam, in v with t = c +- w sinh(v) (w the distance of closest
   approach, at least ``W_MIN`` mfp), which resolves the field's peak near the beam;
 * ``gather: point``: instead the field's radiance L_field(x_cam, -d) at the ray's origin
   (camera inside the medium only), plus the once-scattered light for fields of the multiply
@@ -21,8 +21,8 @@ cut by the container. A pixel is (docs/render.md, "The model integrator"):
 
 The uncollided beam is never seen (a beam is invisible to the camera, as in the tracers).
 Sub-pixel rays: a regular ``samples`` x ``samples`` grid per pixel; BAND_FACTOR times finer in
-the band round the beam's image for fields of orders 2+ gathered along rays. Deterministic: the same
-scene gives the same image; ``image_err`` is zero (the quadrature error is not estimated;
+the band round the beam's image for fields of orders 2+ gathered along rays. Deterministic: the
+same scene gives the same image; ``image_err`` is zero (the quadrature error is not estimated;
 tests check it against adaptive quadrature).
 """
 
