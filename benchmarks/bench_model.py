@@ -4,9 +4,9 @@ render that compiles or loads the numba kernels).
     python benchmarks/bench_model.py [--resolution 512] [--samples 1] [--lobe-model PATH]
 
 The methods of the model comparison (scatterlib.render.model_compare.methods_for): the lobe
-fields sg and de (reading ``--lobe-model``, default the packaged model) and diffusion gathered
-along the rays, the once-scattered light alone, and where the camera is inside the medium (the
-fog) the lobe fields and diffusion at the camera (gather point). Prints the seconds per render;
+fields sg and de (reading ``--lobe-model``, default the packaged model), diffusion and Grosjean
+gathered along the rays, the once-scattered light alone, and where the camera is inside the
+medium (the fog) the lobe fields, diffusion and Grosjean at the camera (gather point). Prints the seconds per render;
 the target is under a minute for 512 x 512 on a 2-core machine.
 """
 
