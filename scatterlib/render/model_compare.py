@@ -266,7 +266,7 @@ def comparison_figures(out, name, G, images, centre, rc, gp, gpe, nb, rmax, unit
     a.set_xlabel("image radius from the beam's entry point [pixels]")
     a.set_ylabel(f"mean radiance over the annulus\n[{unit}^-2 sr^-1 per unit beam power, green]")
     a.set_title(name)
-    a.legend()
+    a.legend(fontsize="small", ncol=2)
     fig.savefig(out / f"{name}_profile.png", dpi=110)
     plt.close(fig)
     return [out / f"{name}_compare.png", out / f"{name}_profile.png"]
