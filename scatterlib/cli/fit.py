@@ -44,6 +44,7 @@ OPTION_OF_SETTING = {
     "mcmc_stride": "--mcmc-stride", "mcmc_bins": "--mcmc-bin", "mcmc_variants": "--mcmc-variants",
     "mcmc_settings.n_tau": "--mcmc-ntau", "mcmc_settings.max_steps": "--mcmc-max-steps",
     "mcmc_settings.n_walkers": "--mcmc-walkers", "mcmc_settings.prior": "--mcmc-prior", "seed": "--seed",
+    "mcmc_settings.independence": "--mcmc-independence",
     "jobs": "--jobs",
 }
 
@@ -83,6 +84,9 @@ def register(subparsers):
     p.add_argument("--mcmc-ntau", type=float, default=50.0, help="chain length in autocorrelation times (default 50)")
     p.add_argument("--mcmc-max-steps", type=int, default=5000, help="step budget per chain (default 5000)")
     p.add_argument("--mcmc-walkers", type=int, default=0, help="walkers (default 2 x parameters + 4, >= 8)")
+    p.add_argument("--mcmc-independence", type=float, default=0.7, metavar="SHARE",
+                   help="share of independence proposals among emcee's moves, in [0, 1) (default 0.7; "
+                        "0 = differential-evolution moves only)")
     p.add_argument("--mcmc-prior", choices=("jeffreys", "flat"), default="jeffreys",
                    help="MCMC prior inside the parameter bounds: Jeffreys (default) or flat in the fitted parameters")
     p.add_argument("--seed", type=int, default=0, help="base seed of the MCMC (default 0)")
@@ -123,7 +127,8 @@ def _run(args) -> int:
         mcmc_stride=args.mcmc_stride, mcmc_bins=tuple(args.mcmc_bin),
         mcmc_variants=tuple(v for v in args.mcmc_variants if v in args.variants),
         mcmc_settings=MC.McmcSettings(n_walkers=args.mcmc_walkers, n_tau=args.mcmc_ntau,
-                                      max_steps=args.mcmc_max_steps, prior=args.mcmc_prior),
+                                      max_steps=args.mcmc_max_steps, prior=args.mcmc_prior,
+                                      independence=args.mcmc_independence),
         seed=args.seed, jobs=args.jobs,
     )
     settings.validate()

@@ -54,6 +54,15 @@ DE_COORDS = ("anchor", "native")  # DE sampled in anchor coordinates or in (log 
 # 10 (a chi^2 better by 20) fires on distinct optima only; a needless restart costs one chunk.
 MAX_RESTARTS = 3
 RESTART_GAIN = 10.0
+MIN_CHUNK = 20  # the shortest chunk between two estimates of tau
+# after the pilot the independence proposal is kept where it accepted at least this share
+MIN_INDEPENDENCE_ACCEPTANCE = 0.1
+MAX_ADAPTATIONS = 4
+PROPOSAL_SCALE = 1.0  # the independence proposal's scale matrix: the pilot's covariance x this^2
+# A chain stops early, not converged, once it is GIVE_UP_LENGTH steps long and its tau asks for
+# more than twice the length the rest of the step budget can give (estimates of tau from a
+# chain of a few tau tend to be low, not high, so this stops only chains that cannot make it)
+GIVE_UP_LENGTH = 1000
 
 
 @dataclass
@@ -66,14 +75,20 @@ class McmcSettings:
     prior: str = "jeffreys"  # or "flat" (flat in the fitted parameters inside the bounds)
     de_coords: str = "anchor"  # DE_COORDS
     anchor_quantile: float = R.ANCHOR_SPAN_QUANTILE  # 2h = this Fisher-weighted quantile of s
+    independence: float = 0.7  # share of independence proposals (the rest: DE moves); 0 = none
+    pilot: int = 30  # steps before the independence proposal is refitted to the walkers (0: never)
 
     def walkers(self, n_params: int) -> int:
         return self.n_walkers if self.n_walkers > 0 else max(8, 2 * n_params + 4)
 
-    def moves(self):
-        # differential-evolution moves: tau ~ 3-4x shorter than the stretch move on
-        # near-Gaussian posteriors in 2-4 dimensions; the snooker move helps curved ones
-        return [(emcee.moves.DEMove(), 0.8), (emcee.moves.DESnookerMove(), 0.2)]
+    def moves(self, proposal=None):
+        """emcee's moves: the independence proposal ``proposal`` (a
+        :class:`sampler.IndependenceMove`) with weight ``independence``, the rest
+        differential-evolution moves (tau ~ 3-4x shorter than the stretch move on near-Gaussian
+        posteriors in 2-4 dimensions; the snooker move helps curved ones)."""
+        share = self.independence if proposal is not None else 0.0
+        de = [(emcee.moves.DEMove(), 0.8 * (1 - share)), (emcee.moves.DESnookerMove(), 0.2 * (1 - share))]
+        return ([(proposal, share)] if share > 0 else []) + de
 
 
 @dataclass
@@ -146,8 +161,11 @@ def sampled_log_probability(log_prob_x, coords):
     return log_prob
 
 
-def _initial_walkers(spec, coords, x0, cov, n_walkers, rng, log_prob):
-    """Walkers around u(x0) for the sampled log density ``log_prob``, (n_walkers, P)."""
+def _start_ball(spec, coords, x0, cov):
+    """Location and covariance in the sampled coordinates of the Gaussian around the optimum
+    x0 with covariance ``cov`` (the fitted parameters; each direction capped at a tenth of the
+    allowed range, so a poorly determined parameter does not scatter the walkers across the
+    bounds): (u0, J C J^T), J = du/dx."""
     lo, hi = spec.bounds
     width = np.where(np.isfinite(hi - lo), hi - lo, 2 * np.pi)
     sd = np.sqrt(np.clip(np.diag(cov), 0, None))
@@ -156,17 +174,23 @@ def _initial_walkers(spec, coords, x0, cov, n_walkers, rng, log_prob):
     C = cov * np.outer(scale, scale)
     C = np.where(np.isfinite(C), C, 0.0) + np.diag((1e-6 * width) ** 2)
     x0 = np.clip(x0, np.where(np.isfinite(lo), lo + 1e-9 * width, -np.inf), np.where(np.isfinite(hi), hi - 1e-9 * width, np.inf))
-    u0 = coords.to_sampled(x0)
     Ju = coords.jacobian(x0)
-    C = Ju @ C @ Ju.T  # the covariance pushed into the sampled coordinates
+    return coords.to_sampled(x0), Ju @ C @ Ju.T
+
+
+def _initial_walkers(spec, coords, u0, C, n_walkers, rng, log_prob):
+    """Walkers drawn from N(u0, C) where the sampled log density ``log_prob`` is finite,
+    (n_walkers, P); the ball shrinks towards u0 where too few draws are."""
+    lo, hi = spec.bounds
+    width = np.where(np.isfinite(hi - lo), hi - lo, 2 * np.pi)
     try:
         Lc = np.linalg.cholesky(C)
     except np.linalg.LinAlgError:
         Lc = np.diag(np.sqrt(np.clip(np.diag(C), 0, None)))
-    out = np.empty((n_walkers, x0.size))
+    out = np.empty((n_walkers, u0.size))
     filled = 0
     for _ in range(50):
-        trial = u0 + rng.standard_normal((n_walkers, x0.size)) @ Lc.T
+        trial = u0 + rng.standard_normal((n_walkers, u0.size)) @ Lc.T
         ok = np.isfinite(log_prob(trial))
         take = trial[ok][: n_walkers - filled]
         out[filled : filled + take.shape[0]] = take
@@ -175,9 +199,26 @@ def _initial_walkers(spec, coords, x0, cov, n_walkers, rng, log_prob):
             return out
         Lc = Lc * 0.3  # shrink the ball towards the optimum
     # last resort: a tiny ball (drawn in the fitted parameters)
+    x0, _ = coords.from_sampled(u0[None])
     for k in range(filled, n_walkers):
-        out[k] = coords.to_sampled(x0 + 1e-8 * width * rng.standard_normal(x0.size))
+        out[k] = coords.to_sampled(x0[0] + 1e-8 * width * rng.standard_normal(u0.size))
     return out
+
+
+def _independence_proposal(spec, u0, C):
+    """The independence move around (u0, C), or None where C is not positive definite."""
+    try:
+        return SM.IndependenceMove(u0, C, periodic=spec.periodic_index)
+    except np.linalg.LinAlgError:
+        return None
+
+
+def _pilot_moments(chain, periodic, centre):
+    """Mean and covariance of a pilot chain (steps, W, P), its angle unwrapped about ``centre``."""
+    flat = chain.reshape(-1, chain.shape[-1]).copy()
+    if periodic is not None:
+        flat[:, periodic] = centre[periodic] + wrap_angle(flat[:, periodic] - centre[periodic])
+    return flat.mean(axis=0), np.cov(flat, rowvar=False)
 
 
 def _periodic_quantiles(samples, centre):
@@ -208,15 +249,33 @@ def run(
     try:
         coords = sampling_coordinates(spec, fit, data, grid, settings)
         log_prob = sampled_log_probability(log_probability_factory(spec, data, geom, settings.prior), coords)
-        p0 = _initial_walkers(spec, coords, fit.x.copy(), fit.cov, nw, rng, log_prob)
-        sampler = SM.EnsembleSampler(nw, P, log_prob, vectorize=True, moves=settings.moves())
-        sampler._random = np.random.mtrand.RandomState(rng.integers(2**32 - 1))
-        state = p0
-        lp_ref = float(log_prob(coords.to_sampled(fit.x)[None])[0])
+        u0, C0 = _start_ball(spec, coords, fit.x.copy(), fit.cov)
+        proposal = _independence_proposal(spec, u0, C0) if settings.independence > 0 else None
+        state = _initial_walkers(spec, coords, u0, C0, nw, rng, log_prob)
+        random = np.random.mtrand.RandomState(rng.integers(2**32 - 1))
+
+        def new_sampler(prop):
+            s = SM.EnsembleSampler(nw, P, log_prob, vectorize=True, moves=settings.moves(prop))
+            s._random = random  # one random stream through the pilot and the chain
+            return s
+
+        sampler = new_sampler(proposal)
+        lp_ref = float(log_prob(u0[None])[0])
         steps, length, restarts = 0, 0, 0
+        piloting = proposal is not None and settings.pilot > 0
         tau, tau_prev, converged = np.full(P, np.inf), None, False
+        adaptations = 0
         while steps < settings.max_steps:
-            n = min(settings.chunk, settings.max_steps - steps)
+            if piloting:
+                n = settings.pilot
+            elif np.all(np.isfinite(tau)) and tau_prev is not None:
+                # straight to the length the last tau asks for (chunks of MIN_CHUNK..chunk)
+                n = int(np.clip(np.ceil(settings.n_tau * np.max(tau)) - length, MIN_CHUNK, settings.chunk))
+            else:
+                n = settings.chunk if proposal is None else MIN_CHUNK
+            n = min(n, settings.max_steps - steps)
+            if proposal is not None:
+                proposal.reset_counts()
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore")
                 state = sampler.run_mcmc(state, n, progress=False)
@@ -229,10 +288,30 @@ def run(
                 # the walkers found a better optimum than the least squares': start again there
                 x_best = coords.from_sampled(sampler.get_chain()[best][None])[0][0]
                 lp_ref = float(lp[best])
-                state = _initial_walkers(spec, coords, x_best, fit.cov, nw, rng, log_prob)
-                sampler.reset()
+                u0, C0 = _start_ball(spec, coords, x_best, fit.cov)
+                state = _initial_walkers(spec, coords, u0, C0, nw, rng, log_prob)
+                proposal = _independence_proposal(spec, u0, C0) if settings.independence > 0 else None
+                piloting = proposal is not None and settings.pilot > 0
+                sampler = new_sampler(proposal)
                 restarts += 1
-                length, tau_prev = 0, None
+                length, tau_prev, adaptations = 0, None, 0
+                continue
+            if proposal is not None and (piloting or not proposal.acceptance >= MIN_INDEPENDENCE_ACCEPTANCE):
+                # (re)fit the independence proposal to the walkers of this chunk (the pilot's
+                # second half) and discard the chain so far: the chain kept is one fixed
+                # Metropolis-Hastings kernel; after MAX_ADAPTATIONS refits, DE moves only
+                if adaptations < MAX_ADAPTATIONS:
+                    mean, cov = _pilot_moments(sampler.get_chain(discard=length - (n + 1) // 2 if piloting else length - n),
+                                               spec.periodic_index, u0)
+                    try:
+                        proposal.set_proposal(mean, PROPOSAL_SCALE**2 * cov)
+                    except np.linalg.LinAlgError:
+                        proposal = None
+                    adaptations += 1
+                else:
+                    proposal = None
+                sampler = new_sampler(proposal)
+                length, tau_prev, piloting = 0, None, False
                 continue
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore")
@@ -242,6 +321,9 @@ def run(
                 if length >= settings.n_tau * np.max(tau) and settled:
                     converged = True
                     break
+            if (np.all(np.isfinite(tau)) and length >= GIVE_UP_LENGTH
+                    and settings.n_tau * np.max(tau) > 2 * (length + settings.max_steps - steps)):
+                break  # even the whole budget left would give less than half the length needed
             tau_prev = tau
         tau_max = float(np.max(tau)) if np.all(np.isfinite(tau)) else length / 10
         tau_min = float(np.min(tau)) if np.all(np.isfinite(tau)) else 1.0

@@ -192,6 +192,10 @@ class FitSettings:
             raise SettingsError("mcmc_settings.de_coords", f"must be one of {', '.join(MC.DE_COORDS)}")
         if not 0 < ms.anchor_quantile <= 1:
             raise SettingsError("mcmc_settings.anchor_quantile", "must be in (0, 1]")
+        if not 0 <= ms.independence < 1:
+            raise SettingsError("mcmc_settings.independence", "must be in [0, 1)")
+        if ms.pilot < 0:
+            raise SettingsError("mcmc_settings.pilot", "must be >= 0")
         if ms.max_steps < ms.chunk:
             raise SettingsError("mcmc_settings.max_steps", f"must be >= the chunk ({ms.chunk})")
 
@@ -214,6 +218,7 @@ class FitSettings:
         ms_d = dict(d.pop("mcmc_settings", {}))
         ms_d.setdefault("prior", "flat")
         ms_d.setdefault("de_coords", "native")
+        ms_d.setdefault("independence", 0.0)  # files from before the independence proposal
         try:
             ms = MC.McmcSettings(**ms_d)
             for f in fields(cls):

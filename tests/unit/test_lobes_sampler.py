@@ -1,0 +1,79 @@
+"""The independence proposal of the MCMC (scatterlib.lobes.sampler.IndependenceMove): emcee
+chains that use only it sample their target, the proposal's factor has the right sign, and an
+angle is treated on the circle."""
+
+import emcee
+import numpy as np
+import pytest
+from scipy.special import i0, i1
+
+from scatterlib.lobes import sampler as SM
+
+
+def _chain(log_prob, move, p0, steps, seed):
+    s = SM.EnsembleSampler(p0.shape[0], p0.shape[1], log_prob, vectorize=True, moves=[(move, 1.0)])
+    s._random = np.random.mtrand.RandomState(seed)
+    s.run_mcmc(p0, steps, progress=False)
+    tau = np.max(s.get_autocorr_time(tol=0, quiet=True))
+    return s.get_chain(discard=int(5 * tau), flat=True), tau, float(np.mean(s.acceptance_fraction))
+
+
+def test_independence_chain_samples_a_gaussian_from_a_shifted_wider_proposal():
+    """Target N(0, S); proposal a t5 centred 0.4 sd off and 1.3x wider. Mean and variance of the
+    chain within 5 Monte-Carlo errors (sd of the mean sqrt(S_ii tau / N), of the variance
+    S_ii sqrt(2 tau / N), N samples over all walkers): false alarm < 1e-5 for the six checks,
+    fixed seed. The factor with the wrong sign (q(x')/q(x)) pulls the mean about 0.4 sd to the
+    proposal's centre, ~20 of these errors."""
+    S = np.array([[1.0, 0.8, 0.1], [0.8, 1.0, 0.3], [0.1, 0.3, 2.0]])
+    iS = np.linalg.inv(S)
+
+    def log_prob(X):
+        return -0.5 * np.einsum("wi,ij,wj->w", X, iS, X)
+
+    sd = np.sqrt(np.diag(S))
+    move = SM.IndependenceMove(0.4 * sd, 1.3**2 * S)
+    p0 = np.random.default_rng(3).standard_normal((8, 3))
+    flat, tau, acc = _chain(log_prob, move, p0, 4000, 11)
+    assert 0.3 < acc < 0.95 and tau < 10
+    n = flat.shape[0]
+    err_mean = np.sqrt(np.diag(S) * tau / n)
+    np.testing.assert_array_less(np.abs(flat.mean(axis=0)), 5 * err_mean)
+    var = flat.var(axis=0)
+    np.testing.assert_array_less(np.abs(var / np.diag(S) - 1), 5 * np.sqrt(2 * tau / n))
+    assert move.proposed > 0 and 0 < move.acceptance < 1
+
+
+def test_independence_move_on_the_circle():
+    """An angle: von Mises target exp(k cos(theta - mu)) with mu = 3.0 (next to pi, so the
+    samples cross the cut), proposal centred on another copy of the mode (-3.2 = 3.083 - 2 pi).
+    E[cos(theta - mu)] = I1(k)/I0(k) and the circular mean within 5 Monte-Carlo errors (false
+    alarm < 1e-6 each, fixed seed); q is the same at theta and theta + 2 pi."""
+    k, mu = 4.0, 3.0
+
+    def log_prob(X):
+        return k * np.cos(X[:, 0] - mu)
+
+    move = SM.IndependenceMove([-3.2], [[0.6**2]], periodic=0)
+    x = np.array([[0.5], [0.5 + 2 * np.pi], [-7.0]])
+    np.testing.assert_allclose(move.log_density(x)[:2], move.log_density(x[:1])[0])
+    p0 = mu + 0.1 * np.random.default_rng(4).standard_normal((8, 1))
+    flat, tau, acc = _chain(log_prob, move, p0, 4000, 12)
+    d = (flat[:, 0] - mu + np.pi) % (2 * np.pi) - np.pi
+    n = d.size
+    c = np.cos(d)
+    r = i1(k) / i0(k)
+    assert abs(c.mean() - r) < 5 * np.sqrt(c.var() * tau / n)
+    assert abs(np.sin(d).mean()) < 5 * np.sqrt(np.sin(d).var() * tau / n)
+
+
+def test_independence_move_refuses_a_singular_scale():
+    with pytest.raises(np.linalg.LinAlgError):
+        SM.IndependenceMove([0.0, 0.0], [[1.0, 1.0], [1.0, 1.0]])
+
+
+def test_stock_emcee_accepts_the_move():
+    """The move is a plain emcee MHMove: stock emcee runs it (no private hooks needed)."""
+    move = SM.IndependenceMove([0.0], [[1.0]])
+    s = emcee.EnsembleSampler(6, 1, lambda x: -0.5 * float(x @ x), moves=[(move, 1.0)])
+    s.run_mcmc(np.random.default_rng(0).standard_normal((6, 1)), 50, progress=False)
+    assert 0 < np.mean(s.acceptance_fraction) <= 1
