@@ -69,13 +69,14 @@ fit:
   # figures), so that the summary's "where each model wins" maps show both lights side by side.
   # Doubles the least-squares fitting time (fit_total runs no emcee).
   compare_total: true
-  # Extra arguments of every `scatterlib fit` call (see `scatterlib fit --help`). emcee on the
-  # default bins takes ~8 CPU minutes per point, so the default sweep fits by least squares
-  # only (with Jacobian uncertainties) everywhere except at `mcmc_points`.
-  args: ["--mcmc", "none"]
-  # Points (g, albedo) fitted with `mcmc_args` instead of `args`: the master's report's case.
-  mcmc_points:
-    - {g: 0.9, albedo: 0.5}
+  # Extra arguments of every `scatterlib fit` call (see `scatterlib fit --help`). [] = emcee on
+  # the default bins (a coarse sub-grid + the figure bins) at every point, ~3 CPU minutes at
+  # g 0.9, albedo 0.5 (benchmarks/bench_fit.py --sweep-point); ["--mcmc", "none"] fits by least
+  # squares only (Jacobian uncertainties), except at `mcmc_points`.
+  args: []
+  # Points (g, albedo) fitted with `mcmc_args` instead of `args` (e.g. emcee at the master's
+  # report's case g 0.9, albedo 0.5 only, with args ["--mcmc", "none"]); [] = none.
+  mcmc_points: []
   # Arguments at `mcmc_points`; [] = scatterlib fit's default emcee (coarse sub-grid + figure bins).
   mcmc_args: []
 

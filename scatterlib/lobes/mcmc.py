@@ -14,12 +14,19 @@ is much closer to Gaussian than that of (kappa, gamma) (``de_coords = "native"``
 and both priors are those in the fitted parameters; the autocorrelation times, convergence
 and thinning refer to the sampled coordinates, the quantiles to the fitted parameters.
 
-Moves: differential evolution (80 %) and DE snooker (20 %).
+Moves: an independence proposal (:class:`sampler.IndependenceMove`, share ``independence``),
+the rest differential evolution (80 %) and DE snooker (20 %).
 Walkers start from N(u(x_lsq), J C_lsq J^T), J = du/dx (C_lsq with each direction capped at
-a tenth of the allowed range), which is already close to the posterior; chains then grow in
-chunks until they are at least ``n_tau`` integrated autocorrelation times long
+a tenth of the allowed range), which is already close to the posterior; the independence
+proposal, a Student t centred there, is refitted to the walkers after a pilot of ``pilot`` steps
+and the pilot discarded (again, discarding the chain so far, where a chunk accepts fewer than
+MIN_INDEPENDENCE_ACCEPTANCE of its proposals; after MAX_ADAPTATIONS refits the DE moves go on
+alone), so the chain kept is one fixed Metropolis-Hastings kernel. Chains then grow in chunks
+(MIN_CHUNK..``chunk`` steps, each to the length the last tau asks for) until they are at least
+``n_tau`` integrated autocorrelation times long
 and the estimate of tau has settled (relative change < ``tau_rtol``), or the
-step budget runs out (flag MCMC_NOT_CONVERGED). Where the walkers find a much better
+step budget runs out (flag MCMC_NOT_CONVERGED; a chain that cannot make it, see GIVE_UP_LENGTH,
+stops early). Where the walkers find a much better
 optimum than the least squares' (a local optimum, e.g. of a free DE axis), the chain restarts
 there (``MAX_RESTARTS``, ``RESTART_GAIN``). The first 2 tau_max steps are discarded; quantiles (16, 50, 84 %) come from the rest, thinned by tau_min/2.
 """
@@ -58,7 +65,6 @@ MIN_CHUNK = 20  # the shortest chunk between two estimates of tau
 # after the pilot the independence proposal is kept where it accepted at least this share
 MIN_INDEPENDENCE_ACCEPTANCE = 0.1
 MAX_ADAPTATIONS = 4
-PROPOSAL_SCALE = 1.0  # the independence proposal's scale matrix: the pilot's covariance x this^2
 # A chain stops early, not converged, once it is GIVE_UP_LENGTH steps long and its tau asks for
 # more than twice the length the rest of the step budget can give (estimates of tau from a
 # chain of a few tau tend to be low, not high, so this stops only chains that cannot make it)
@@ -304,7 +310,7 @@ def run(
                     mean, cov = _pilot_moments(sampler.get_chain(discard=length - (n + 1) // 2 if piloting else length - n),
                                                spec.periodic_index, u0)
                     try:
-                        proposal.set_proposal(mean, PROPOSAL_SCALE**2 * cov)
+                        proposal.set_proposal(mean, cov)
                     except np.linalg.LinAlgError:
                         proposal = None
                     adaptations += 1

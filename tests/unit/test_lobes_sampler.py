@@ -77,3 +77,23 @@ def test_stock_emcee_accepts_the_move():
     s = emcee.EnsembleSampler(6, 1, lambda x: -0.5 * float(x @ x), moves=[(move, 1.0)])
     s.run_mcmc(np.random.default_rng(0).standard_normal((6, 1)), 50, progress=False)
     assert 0 < np.mean(s.acceptance_fraction) <= 1
+
+
+def test_settings_of_the_independence_proposal():
+    """Bad shares are refused by name; files written before the proposal existed are read back
+    with the DE moves alone (their chains), new settings round-trip."""
+    from scatterlib.lobes import mcmc
+    from scatterlib.lobes import pipeline as P
+
+    for bad in (-0.1, 1.0):
+        with pytest.raises(P.SettingsError, match="independence"):
+            P.FitSettings(mcmc_settings=mcmc.McmcSettings(independence=bad)).validate()
+    with pytest.raises(P.SettingsError, match="pilot"):
+        P.FitSettings(mcmc_settings=mcmc.McmcSettings(pilot=-1)).validate()
+    st = P.FitSettings()
+    d = st.to_attrs()
+    assert P.FitSettings.from_attrs(d).mcmc_settings == st.mcmc_settings
+    old = dict(d, mcmc_settings={k: v for k, v in d["mcmc_settings"].items()
+                                 if k not in ("independence", "pilot", "de_coords", "prior")})
+    ms = P.FitSettings.from_attrs(old).mcmc_settings
+    assert ms.independence == 0.0 and ms.de_coords == "native" and ms.prior == "flat"

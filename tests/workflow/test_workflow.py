@@ -351,6 +351,8 @@ def test_rerun_only_what_changed(tmp_path, fake_cli):
         "lobe_errors: {enabled: false}\n"
         "extremes: {enabled: false}\n"
         "render: {enabled: false}\n"  # its rules: tests/workflow/test_workflow_outputs.py
+        # least squares everywhere but at one point (config.yaml runs emcee at every point)
+        "fit: {args: ['--mcmc', 'none'], mcmc_points: [{g: 0.9, albedo: 0.5}]}\n"
     )
     small.write_text(base)
     status, out = snakemake("--cores", "2", "--configfile", DEFAULT, small, env=env)
@@ -363,7 +365,7 @@ def test_rerun_only_what_changed(tmp_path, fake_cli):
     assert sorted(re.search(r"--chunk (\d+)", c).group(1) for c in chunks) == ["0", "1", "2"]
     assert sum(int(re.search(r"--photons (\d+)", c).group(1)) for c in chunks) == 100
     assert len({re.search(r"--seed (\d+)", c).group(1) for c in chunks}) == 1
-    # emcee only at fit.mcmc_points (g = 0.9, albedo = 0.5 in config.yaml), least squares elsewhere.
+    # emcee only at fit.mcmc_points (g = 0.9, albedo = 0.5 above), least squares elsewhere.
     # (the fit of all scattered light, for the summary's chi^2 maps, never runs emcee)
     fit_lines = [line for line in lines if line.startswith("fit ")]
     totals = [line for line in fit_lines if "--light total" in line]
