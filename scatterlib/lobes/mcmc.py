@@ -62,7 +62,9 @@ DE_COORDS = ("anchor", "native")  # DE sampled in anchor coordinates or in (log 
 MAX_RESTARTS = 3
 RESTART_GAIN = 10.0
 MIN_CHUNK = 20  # the shortest chunk between two estimates of tau
-# after the pilot the independence proposal is kept where it accepted at least this share
+# A chunk whose independence proposals were accepted less often than this refits the proposal
+# to that chunk and discards the chain so far, MAX_ADAPTATIONS times at most (the pilot's
+# refit included); after that the DE moves go on alone
 MIN_INDEPENDENCE_ACCEPTANCE = 0.1
 MAX_ADAPTATIONS = 4
 # A chain stops early, not converged, once it is GIVE_UP_LENGTH steps long and its tau asks for
