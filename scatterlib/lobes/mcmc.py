@@ -183,7 +183,10 @@ def _start_ball(spec, coords, x0, cov):
     C = np.where(np.isfinite(C), C, 0.0) + np.diag((1e-6 * width) ** 2)
     x0 = np.clip(x0, np.where(np.isfinite(lo), lo + 1e-9 * width, -np.inf), np.where(np.isfinite(hi), hi - 1e-9 * width, np.inf))
     Ju = coords.jacobian(x0)
-    return coords.to_sampled(x0), Ju @ C @ Ju.T
+    Cu = Ju @ C @ Ju.T
+    # correlations capped at 1 - 1e-6: a (nearly) rank-deficient covariance would start the
+    # walkers in a subspace, which emcee refuses (its linear-independence check)
+    return coords.to_sampled(x0), Cu + 1e-6 * np.diag(np.diag(Cu))
 
 
 def _initial_walkers(spec, coords, u0, C, n_walkers, rng, log_prob):
@@ -286,7 +289,10 @@ def run(
                 proposal.reset_counts()
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore")
-                state = sampler.run_mcmc(state, n, progress=False)
+                # emcee's check that the walkers span every direction is for a chain's start:
+                # a chain under way whose walkers bunched up goes on (the independence move
+                # still proposes in every direction) instead of raising
+                state = sampler.run_mcmc(state, n, progress=False, skip_initial_state_check=steps > 0)
             steps += n
             length += n
             lp = sampler.get_log_prob()

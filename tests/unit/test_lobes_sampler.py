@@ -97,3 +97,35 @@ def test_settings_of_the_independence_proposal():
                                  if k not in ("independence", "pilot", "de_coords", "prior")})
     ms = P.FitSettings.from_attrs(old).mcmc_settings
     assert ms.independence == 0.0 and ms.de_coords == "native" and ms.prior == "flat"
+
+
+def test_chain_starts_from_a_rank_deficient_covariance():
+    """A least-squares covariance of rank 1 with a huge error along one direction (all
+    parameters perfectly correlated, as the Jacobian of a degenerate fit gives) used to start
+    every walker near one line: here the chain did not converge in its budget, and in bins of
+    real fits (innermost rho, free DE axis) emcee refused such walkers outright ("large
+    condition number", the chain failed). The start ball now keeps every direction, a chain
+    under way is not refused, and in this well-determined case the chain converges."""
+
+    from dataclasses import replace
+
+    from scatterlib.lobes import data as D
+    from scatterlib.lobes import flags as FL
+    from scatterlib.lobes import forward as F
+    from scatterlib.lobes import lsq, mcmc
+    from scatterlib.lobes import synthetic as S
+
+    grid = D.AngularGrid.uniform(12, 12, 2)
+    spec = F.ModelSpec("de", "fixed")
+    x = np.array([np.log(10.0), 4.0, 0.7])
+    L, sig = S.gaussian_noise(S.true_radiance(spec, x, grid, 0.5), grid, np.random.default_rng(5), peak_counts=1e5)
+    data = D.fold_known_sigma(L, sig, grid)
+    xt = x.copy()
+    xt[0] -= np.log(data.scale)
+    r = lsq.fit(spec, data, grid, xt, theta_p=0.5)
+    assert r.status == 0
+    v = np.array([1e-3, 1.0, 1e-3])  # a poorly determined kappa dragging the others along
+    bad = replace(r, cov=1e8 * np.outer(v, v))
+    res = mcmc.run(spec, data, grid, bad, seed=[8], settings=mcmc.McmcSettings())
+    assert not res.status & FL.MCMC_FAILED, res.error
+    assert res.converged
