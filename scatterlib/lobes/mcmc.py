@@ -310,7 +310,8 @@ def run(
                 restarts += 1
                 length, tau_prev, adaptations = 0, None, 0
                 continue
-            if proposal is not None and (piloting or not proposal.acceptance >= MIN_INDEPENDENCE_ACCEPTANCE):
+            if (proposal is not None and steps < settings.max_steps
+                    and (piloting or not proposal.acceptance >= MIN_INDEPENDENCE_ACCEPTANCE)):
                 # (re)fit the independence proposal to the walkers of this chunk (the pilot's
                 # second half) and discard the chain so far: the chain kept is one fixed
                 # Metropolis-Hastings kernel; after MAX_ADAPTATIONS refits, DE moves only

@@ -129,3 +129,27 @@ def test_chain_starts_from_a_rank_deficient_covariance():
     res = mcmc.run(spec, data, grid, bad, seed=[8], settings=mcmc.McmcSettings())
     assert not res.status & FL.MCMC_FAILED, res.error
     assert res.converged
+
+
+def test_chain_that_refits_its_proposal_to_the_end_of_its_budget(monkeypatch):
+    """A chain whose proposal is refitted after every chunk (forced here) reaches the end of its
+    step budget with a chain to summarise: the refit that would leave none is not made (it
+    left an empty sampler, and emcee's AttributeError stopped the whole fit)."""
+    from scatterlib.lobes import data as D
+    from scatterlib.lobes import flags as FL
+    from scatterlib.lobes import forward as F
+    from scatterlib.lobes import lsq, mcmc
+    from scatterlib.lobes import synthetic as S
+
+    monkeypatch.setattr(mcmc, "MIN_INDEPENDENCE_ACCEPTANCE", 1.01)  # every chunk "fails"
+    grid = D.AngularGrid.uniform(12, 12, 2)
+    spec = F.ModelSpec("sg", "fixed")
+    x = np.array([np.log(10.0), np.log(8.0)])
+    L, sig = S.gaussian_noise(S.true_radiance(spec, x, grid, 0.5), grid, np.random.default_rng(6), peak_counts=1e5)
+    data = D.fold_known_sigma(L, sig, grid)
+    xt = x.copy()
+    xt[0] -= np.log(data.scale)
+    r = lsq.fit(spec, data, grid, xt, theta_p=0.5)
+    res = mcmc.run(spec, data, grid, r, seed=[9], settings=mcmc.McmcSettings(max_steps=50, chunk=20))
+    assert res.steps == 50 and not res.converged and res.status & FL.MCMC_NOT_CONVERGED
+    assert not res.status & FL.MCMC_FAILED and np.all(np.isfinite(res.median))
