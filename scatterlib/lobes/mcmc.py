@@ -15,7 +15,7 @@ and both priors are those in the fitted parameters; the autocorrelation times, c
 and thinning refer to the sampled coordinates, the quantiles to the fitted parameters.
 
 Moves: an independence proposal (:class:`sampler.IndependenceMove`, share ``independence``),
-the rest differential evolution (80 %) and DE snooker (20 %).
+the rest differential evolution (emcee's DEMove; not its snooker move, see ``McmcSettings.moves``).
 Walkers start from N(u(x_lsq), J C_lsq J^T), J = du/dx (C_lsq with each direction capped at
 a tenth of the allowed range), which is already close to the posterior; the independence
 proposal, a Student t centred there, is refitted to the walkers after a pilot of ``pilot`` steps
@@ -93,10 +93,12 @@ class McmcSettings:
         """emcee's moves: the independence proposal ``proposal`` (a
         :class:`sampler.IndependenceMove`) with weight ``independence``, the rest
         differential-evolution moves (tau ~ 3-4x shorter than the stretch move on near-Gaussian
-        posteriors in 2-4 dimensions; the snooker move helps curved ones)."""
+        posteriors in 2-4 dimensions). Not emcee's DESnookerMove: in emcee 3.1.6 it does not
+        leave its target invariant (its direction is not a unit vector and its Metropolis
+        factor is halved; fixed upstream after that release, dfm/emcee pull request 531): on a
+        skewed target it gave 16-84 % half-widths 6.5 % too narrow (docs/lobes.md)."""
         share = self.independence if proposal is not None else 0.0
-        de = [(emcee.moves.DEMove(), 0.8 * (1 - share)), (emcee.moves.DESnookerMove(), 0.2 * (1 - share))]
-        return ([(proposal, share)] if share > 0 else []) + de
+        return ([(proposal, share)] if share > 0 else []) + [(emcee.moves.DEMove(), 1.0 - share)]
 
 
 @dataclass

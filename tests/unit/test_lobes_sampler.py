@@ -153,3 +153,37 @@ def test_chain_that_refits_its_proposal_to_the_end_of_its_budget(monkeypatch):
     res = mcmc.run(spec, data, grid, r, seed=[9], settings=mcmc.McmcSettings(max_steps=50, chunk=20))
     assert res.steps == 50 and not res.converged and res.status & FL.MCMC_NOT_CONVERGED
     assert not res.status & FL.MCMC_FAILED and np.all(np.isfinite(res.median))
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("independence", [0.0, 0.7], ids=["de_moves", "independence"])
+def test_production_moves_sample_a_skewed_target(independence):
+    """The moves of mcmc.run (DE moves alone, and with the independence proposal) on a skewed
+    target with a hard edge, x0 ~ Gamma(3), x1 | x0 ~ N(0.8 x0, 0.5^2), x2 ~ N(0, 1): the 16-84 %
+    half-width of x0 within 4 Monte-Carlo errors of the exact one (sd of a half-width from
+    N_eff samples: 0.96 / sqrt(N_eff) of it, N_eff = samples / tau; false alarm 6e-5, fixed
+    seed). With emcee 3.1.6's DESnookerMove as 20 % of the moves (as here before) the same chain
+    gives it 3.2 % too narrow (4.3 errors), with the snooker move alone 6 % (5.9 errors)."""
+    from scipy import stats
+
+    from scatterlib.lobes import mcmc
+
+    def log_prob(X):
+        x0 = X[:, 0]
+        lp = np.where(x0 > 0, 2.0 * np.log(np.where(x0 > 0, x0, 1.0)) - x0, -np.inf)
+        return lp - 0.5 * ((X[:, 1] - 0.8 * x0) / 0.5) ** 2 - 0.5 * X[:, 2] ** 2
+
+    mean = np.array([3.0, 2.4, 0.0])
+    cov = np.array([[3.0, 2.4, 0.0], [2.4, 0.8**2 * 3 + 0.25, 0.0], [0.0, 0.0, 1.0]])
+    prop = SM.IndependenceMove(mean, cov) if independence else None
+    s = SM.EnsembleSampler(10, 3, log_prob, vectorize=True,
+                           moves=mcmc.McmcSettings(independence=independence).moves(prop))
+    s._random = np.random.mtrand.RandomState(21)
+    s.run_mcmc(mean + 0.1 * np.random.default_rng(21).standard_normal((10, 3)), 30000, progress=False)
+    tau = np.max(s.get_autocorr_time(tol=0))
+    x0 = s.get_chain(discard=int(20 * tau), flat=True)[:, 0]
+    q = np.percentile(x0, [16, 84])
+    exact = stats.gamma(3.0).ppf([0.16, 0.84])
+    half, half_exact = 0.5 * (q[1] - q[0]), 0.5 * (exact[1] - exact[0])
+    err = 0.96 / np.sqrt(x0.size / tau)
+    assert abs(half / half_exact - 1) < 4 * err, (half / half_exact, err)
