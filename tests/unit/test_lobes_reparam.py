@@ -131,7 +131,7 @@ def test_fast_sampler_draws_the_same_chain_as_stock_emcee():
     p0 = np.random.default_rng(1).standard_normal((10, 3))
     chains = []
     for Sampler in (emcee.EnsembleSampler, SM.EnsembleSampler):
-        moves = [(emcee.moves.DEMove(), 0.8), (emcee.moves.DESnookerMove(), 0.2)]
+        moves = [(SM.IndependenceMove(np.zeros(3), cov), 0.7), (emcee.moves.DEMove(), 0.3)]  # as mcmc.run
         s = Sampler(10, 3, log_prob, vectorize=True, moves=moves)
         s._random = np.random.mtrand.RandomState(7)
         state = s.run_mcmc(p0, 150, progress=False)
