@@ -171,13 +171,19 @@ def sampled_log_probability(log_prob_x, coords):
     return log_prob
 
 
+def _allowed_width(spec):
+    """Width of each parameter's allowed range (2 pi for an unbounded angle)."""
+    lo, hi = spec.bounds
+    return np.where(np.isfinite(hi - lo), hi - lo, 2 * np.pi)
+
+
 def _start_ball(spec, coords, x0, cov):
     """Location and covariance in the sampled coordinates of the Gaussian around the optimum
     x0 with covariance ``cov`` (the fitted parameters; each direction capped at a tenth of the
     allowed range, so a poorly determined parameter does not scatter the walkers across the
     bounds): (u0, J C J^T), J = du/dx."""
     lo, hi = spec.bounds
-    width = np.where(np.isfinite(hi - lo), hi - lo, 2 * np.pi)
+    width = _allowed_width(spec)
     sd = np.sqrt(np.clip(np.diag(cov), 0, None))
     cap = 0.1 * width
     scale = np.where(np.isfinite(sd) & (sd > 0), np.minimum(sd, cap) / np.where(sd > 0, sd, 1), 1.0)
@@ -194,8 +200,7 @@ def _start_ball(spec, coords, x0, cov):
 def _initial_walkers(spec, coords, u0, C, n_walkers, rng, log_prob):
     """Walkers drawn from N(u0, C) where the sampled log density ``log_prob`` is finite,
     (n_walkers, P); the ball shrinks towards u0 where too few draws are."""
-    lo, hi = spec.bounds
-    width = np.where(np.isfinite(hi - lo), hi - lo, 2 * np.pi)
+    width = _allowed_width(spec)
     try:
         Lc = np.linalg.cholesky(C)
     except np.linalg.LinAlgError:
@@ -262,20 +267,25 @@ def run(
     try:
         coords = sampling_coordinates(spec, fit, data, grid, settings)
         log_prob = sampled_log_probability(log_probability_factory(spec, data, geom, settings.prior), coords)
-        u0, C0 = _start_ball(spec, coords, fit.x.copy(), fit.cov)
-        proposal = _independence_proposal(spec, u0, C0) if settings.independence > 0 else None
-        state = _initial_walkers(spec, coords, u0, C0, nw, rng, log_prob)
-        random = np.random.mtrand.RandomState(rng.integers(2**32 - 1))
+
+        def begin(x0):
+            """Walkers and a fresh independence proposal round x0 (the chain's start or restart):
+            (u0, walkers, proposal, piloting)."""
+            u0, C0 = _start_ball(spec, coords, x0, fit.cov)
+            prop = _independence_proposal(spec, u0, C0) if settings.independence > 0 else None
+            walkers = _initial_walkers(spec, coords, u0, C0, nw, rng, log_prob)
+            return u0, walkers, prop, prop is not None and settings.pilot > 0
 
         def new_sampler(prop):
             s = SM.EnsembleSampler(nw, P, log_prob, vectorize=True, moves=settings.moves(prop))
             s._random = random  # one random stream through the pilot and the chain
             return s
 
+        u0, state, proposal, piloting = begin(fit.x.copy())
+        random = np.random.mtrand.RandomState(rng.integers(2**32 - 1))
         sampler = new_sampler(proposal)
         lp_ref = float(log_prob(u0[None])[0])
         steps, length, restarts = 0, 0, 0
-        piloting = proposal is not None and settings.pilot > 0
         tau, tau_prev, converged = np.full(P, np.inf), None, False
         adaptations = 0
         while steps < settings.max_steps:
@@ -304,10 +314,7 @@ def run(
                 # the walkers found a better optimum than the least squares': start again there
                 x_best = coords.from_sampled(sampler.get_chain()[best][None])[0][0]
                 lp_ref = float(lp[best])
-                u0, C0 = _start_ball(spec, coords, x_best, fit.cov)
-                state = _initial_walkers(spec, coords, u0, C0, nw, rng, log_prob)
-                proposal = _independence_proposal(spec, u0, C0) if settings.independence > 0 else None
-                piloting = proposal is not None and settings.pilot > 0
+                u0, state, proposal, piloting = begin(x_best)
                 sampler = new_sampler(proposal)
                 restarts += 1
                 length, tau_prev, adaptations = 0, None, 0

@@ -75,17 +75,17 @@ class IndependenceMove(emcee.moves.MHMove):
         self.df = float(df)
         self.periodic = periodic
         self.set_proposal(mean, cov)
-        self.proposed = self.accepted = 0  # walker proposals made and accepted since set_proposal
         super().__init__(self._proposal)
 
     @property
     def acceptance(self) -> float:
-        """Share of this move's proposals accepted since the last :meth:`set_proposal` (NaN if none)."""
+        """Share of this move's proposals accepted since the last :meth:`reset_counts` or
+        :meth:`set_proposal` (NaN if none)."""
         return self.accepted / self.proposed if self.proposed else float("nan")
 
     def reset_counts(self):
         """Start counting proposals and acceptances afresh."""
-        self.proposed = self.accepted = 0
+        self.proposed = self.accepted = 0  # walker proposals made and accepted
 
     def propose(self, model, state):
         state, accepted = super().propose(model, state)
@@ -97,7 +97,7 @@ class IndependenceMove(emcee.moves.MHMove):
         """Move q to location ``mean`` and scale ``cov`` (same shapes as in the constructor)."""
         self.chol = np.linalg.cholesky(np.asarray(cov, dtype=float))
         self.mean = np.array(mean, dtype=float)
-        self.proposed = self.accepted = 0
+        self.reset_counts()
 
     def log_density(self, X):
         """log q(X) up to a constant, X (W, P) -> (W,)."""
