@@ -153,18 +153,9 @@ def test_chain_restarts_at_a_better_optimum_and_matches_the_least_squares():
     of the LSQ error (5.5 sd of one chain's half-width, as in the statistical coverage test)."""
     from dataclasses import replace
 
-    from scatterlib.lobes import lsq
+    from tests.helpers.lobe_fits import fitted_bin
 
-    grid = D.AngularGrid.uniform(12, 12, 2)
-    spec = F.ModelSpec("de", "free")
-    x = np.array([np.log(10.0), 4.0, 0.7, 0.5])
-    Lt = S.true_radiance(spec, x, grid, 0.5)
-    L, sig = S.gaussian_noise(Lt, grid, np.random.default_rng(21), peak_counts=1e5)
-    data = D.fold_known_sigma(L, sig, grid)
-    xt = x.copy()
-    xt[0] -= np.log(data.scale)
-    r = lsq.fit(spec, data, grid, xt)
-    assert r.status == 0
+    spec, data, grid, r = fitted_bin("de", "free", [np.log(10.0), 4.0, 0.7, 0.5], seed=21)
     off = r.x.copy()
     off[3] += 40 * r.err[3]
     bad = replace(r, x=off, theta_p=float(off[3]))

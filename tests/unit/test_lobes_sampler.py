@@ -8,6 +8,7 @@ import pytest
 from scipy.special import i0, i1
 
 from scatterlib.lobes import sampler as SM
+from tests.helpers.lobe_fits import fitted_bin
 
 
 def _chain(log_prob, move, p0, steps, seed):
@@ -109,21 +110,10 @@ def test_chain_starts_from_a_rank_deficient_covariance():
 
     from dataclasses import replace
 
-    from scatterlib.lobes import data as D
     from scatterlib.lobes import flags as FL
-    from scatterlib.lobes import forward as F
-    from scatterlib.lobes import lsq, mcmc
-    from scatterlib.lobes import synthetic as S
+    from scatterlib.lobes import mcmc
 
-    grid = D.AngularGrid.uniform(12, 12, 2)
-    spec = F.ModelSpec("de", "fixed")
-    x = np.array([np.log(10.0), 4.0, 0.7])
-    L, sig = S.gaussian_noise(S.true_radiance(spec, x, grid, 0.5), grid, np.random.default_rng(5), peak_counts=1e5)
-    data = D.fold_known_sigma(L, sig, grid)
-    xt = x.copy()
-    xt[0] -= np.log(data.scale)
-    r = lsq.fit(spec, data, grid, xt, theta_p=0.5)
-    assert r.status == 0
+    spec, data, grid, r = fitted_bin("de", "fixed", [np.log(10.0), 4.0, 0.7], seed=5)
     v = np.array([1e-3, 1.0, 1e-3])  # a poorly determined kappa dragging the others along
     bad = replace(r, cov=1e8 * np.outer(v, v))
     res = mcmc.run(spec, data, grid, bad, seed=[8], settings=mcmc.McmcSettings())
@@ -135,21 +125,11 @@ def test_chain_that_refits_its_proposal_to_the_end_of_its_budget(monkeypatch):
     """A chain whose proposal is refitted after every chunk (forced here) reaches the end of its
     step budget with a chain to summarise: the refit that would leave none is not made (it
     left an empty sampler, and emcee's AttributeError stopped the whole fit)."""
-    from scatterlib.lobes import data as D
     from scatterlib.lobes import flags as FL
-    from scatterlib.lobes import forward as F
-    from scatterlib.lobes import lsq, mcmc
-    from scatterlib.lobes import synthetic as S
+    from scatterlib.lobes import mcmc
 
     monkeypatch.setattr(mcmc, "MIN_INDEPENDENCE_ACCEPTANCE", 1.01)  # every chunk "fails"
-    grid = D.AngularGrid.uniform(12, 12, 2)
-    spec = F.ModelSpec("sg", "fixed")
-    x = np.array([np.log(10.0), np.log(8.0)])
-    L, sig = S.gaussian_noise(S.true_radiance(spec, x, grid, 0.5), grid, np.random.default_rng(6), peak_counts=1e5)
-    data = D.fold_known_sigma(L, sig, grid)
-    xt = x.copy()
-    xt[0] -= np.log(data.scale)
-    r = lsq.fit(spec, data, grid, xt, theta_p=0.5)
+    spec, data, grid, r = fitted_bin("sg", "fixed", [np.log(10.0), np.log(8.0)], seed=6)
     res = mcmc.run(spec, data, grid, r, seed=[9], settings=mcmc.McmcSettings(max_steps=50, chunk=20))
     assert res.steps == 50 and not res.converged and res.status & FL.MCMC_NOT_CONVERGED
     assert not res.status & FL.MCMC_FAILED and np.all(np.isfinite(res.median))
