@@ -93,16 +93,20 @@ class Geometry:
             self.s = np.sqrt(self.t)
         else:
             self.t = self.s = np.zeros((1, 1))  # the kernels' unused fixed-axis arrays
+        # the kernels' flat layout: every bin's K points in a row, x, y, z as separate rows
+        self._flat = (np.ascontiguousarray(self.omega.reshape(-1, 3).T), self.w.ravel(),
+                      self.t.ravel(), self.s.ravel())
 
     def kernel_args(self, spec: ModelSpec):
-        """(omega, w, t, s) for the kernels of :mod:`scatterlib.lobes.kernels` evaluating ``spec``.
+        """(omega (3, N), w, t, s (N,)) for the kernels of :mod:`scatterlib.lobes.kernels`
+        evaluating ``spec``: the J bins' K sub-sample points flat, N = J K.
 
         Raises:
             ValueError: the fixed variant on a geometry without an axis.
         """
         if spec.variant == "fixed" and self.theta_p is None:
             raise ValueError("the fixed variant needs a Geometry with theta_p")
-        return self.omega, self.w, self.t, self.s
+        return self._flat
 
     def axis_terms(self, spec: ModelSpec, X):
         """t, s (W, J, K) and, for the free variant, dt/dtheta_p."""

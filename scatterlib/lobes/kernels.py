@@ -1,11 +1,14 @@
 """Fused numba kernels of the bin-averaged lobes: the least squares' forward model and the
 MCMC log-posterior of many walkers at once.
 
-Same formulas as :mod:`scatterlib.lobes.forward` (tested against it); one pass over the
-sub-sample points per walker without temporaries (the numpy version spends most of its
-time allocating and re-reading ``(walkers, J, K)`` arrays). The pass gives both the
-chi^2 and the Fisher information F = J^T W J of the bin-averaged model, whose
-log sqrt(det F) is the log of the Jeffreys prior (:mod:`scatterlib.lobes.mcmc`).
+Same formulas as :mod:`scatterlib.lobes.forward` (tested against it). Each evaluation is two
+passes: one over every sub-sample point of every bin (the lobe, weighted, and its derivatives,
+into scratch arrays), then one over the bins (the sums over each bin's points, the chi^2 and the
+Fisher information F = J^T W J of the bin-averaged model, whose log sqrt(det F) is the log of the
+Jeffreys prior, :mod:`scatterlib.lobes.mcmc`). The point pass has no branches and no library
+calls, so LLVM turns it into SIMD code (AVX2 or AVX-512, 4-8 points per instruction); its
+exponential is :func:`exp_fast`, because numba's ``math.exp`` is a scalar libm call (numba
+vectorises it only with Intel's SVML, which PyPI's llvmlite does not carry).
 """
 
 from __future__ import annotations
@@ -13,28 +16,73 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+from numba import njit, types
+from numba.extending import intrinsic
 
 LOG_CLIP = 700.0
 MAXP = 4  # parameters at most (DE with a free axis)
+# FMA contraction only: no reassociation, so every sum is taken in the order written
+FASTMATH = {"contract"}
+
+# ----------------------------------------------------------------------------------------------
+# exp without libm
+# ----------------------------------------------------------------------------------------------
+_LOG2E = 1.4426950408889634
+_LN2_HI = 0.6931471803691238  # ln 2 split in two (Cody & Waite 1980): n * _LN2_HI is exact
+_LN2_LO = 1.9082149292705877e-10
+EXP_MIN = -708.0  # below it exp_fast returns 0 (e^-708 = 3.3e-308, the normal range's edge)
+EXP_MAX = 709.0  # above it exp_fast returns e^709 (8.2e307, finite)
 
 
-@njit(cache=True, nogil=True, inline="always")
-def _exprel_and_prime(x):
-    """exprel(x) = (e^x - 1)/x and its derivative (e^x - exprel)/x; series for |x| < 1e-3."""
-    if abs(x) < 1e-3:  # errors < x^4/120 and x^4/144 (relative)
-        er = 1.0 + x * (0.5 + x * (1.0 / 6.0 + x * (1.0 / 24.0)))
-        erp = 0.5 + x * (1.0 / 3.0 + x * (1.0 / 8.0 + x * (1.0 / 30.0)))
-        return er, erp, 1.0 + x * er
-    ex = math.exp(x) if x < LOG_CLIP else math.exp(LOG_CLIP)
-    er = math.expm1(x) / x if x < LOG_CLIP else ex / x
-    return er, (ex - er) / x, ex
+@intrinsic
+def _f64_from_bits(typingctx, bits):
+    """The float64 whose IEEE-754 bit pattern is the int64 ``bits``."""
+    sig = types.float64(types.int64)
+
+    def codegen(context, builder, signature, args):
+        return builder.bitcast(args[0], context.get_value_type(types.float64))
+
+    return sig, codegen
 
 
+@njit(cache=True, nogil=True, inline="always", fastmath=FASTMATH)
+def exp_fast(x):
+    """e^x within 2 ulp (tests/unit/test_lobes_kernels.py), branch-free so that loops calling it
+    vectorise (1.1 ns a value against libm's 5 ns, AVX2); 0 below ``EXP_MIN``, e^709 above
+    ``EXP_MAX``, NaN for NaN.
+
+    Cody-Waite reduction x = n ln 2 + r, |r| <= ln(2)/2, the Taylor polynomial of e^r to degree
+    13 (truncation error r^14/14! < 2e-17 relative), and 2^n put into the exponent bits.
+    """
+    y = min(max(x, EXP_MIN), EXP_MAX)
+    n = math.floor(y * _LOG2E + 0.5)
+    r = (y - n * _LN2_HI) - n * _LN2_LO
+    p = 1.0 / 6227020800.0
+    p = p * r + 1.0 / 479001600.0
+    p = p * r + 1.0 / 39916800.0
+    p = p * r + 1.0 / 3628800.0
+    p = p * r + 1.0 / 362880.0
+    p = p * r + 1.0 / 40320.0
+    p = p * r + 1.0 / 5040.0
+    p = p * r + 1.0 / 720.0
+    p = p * r + 1.0 / 120.0
+    p = p * r + 1.0 / 24.0
+    p = p * r + 1.0 / 6.0
+    p = p * r + 0.5
+    p = p * r + 1.0
+    p = p * r + 1.0
+    e = p * _f64_from_bits((np.int64(n) + 1023) << 52)
+    return 0.0 if x < EXP_MIN else (e if x >= EXP_MIN else x)  # NaN stays NaN
+
+
+# ----------------------------------------------------------------------------------------------
+# One sub-sample point
+# ----------------------------------------------------------------------------------------------
 @njit(cache=True, nogil=True, inline="always")
 def _lobe_constants(is_de, free, x):
-    """Constants of one parameter vector x for the loops below: (a, lam, kappa, gamma, series,
-    1/gamma, kappa/gamma, sin theta_p, cos theta_p)."""
+    """Constants of one parameter vector x for the passes below: (a, lam, kappa, gamma, series,
+    1/gamma, kappa/gamma, sin theta_p, cos theta_p). ``series``: |gamma| < 1e-3, where the DE
+    lobe is evaluated by exprel's series (no division by gamma)."""
     P = x.shape[0]
     lam = 0.0
     kappa = 0.0
@@ -59,68 +107,98 @@ def _lobe_constants(is_de, free, x):
     return x[0], lam, kappa, gamma, series, inv_g, c_kg, sp, cp
 
 
-@njit(cache=True, nogil=True, inline="always")
-def _log_lobe_point(is_de, free, grad, c, omega, tfix, sfix, j, k):
-    """log L at sub-sample point k of folded bin j and, with ``grad``, d log L/dx_1..3
-    (unused ones 0; d log L/dx_0 = 1): (log L, d1, d2, d3). ``c``: :func:`_lobe_constants`."""
-    a, lam, kappa, gamma, series, inv_g, c_kg, sp, cp = c
-    ox = omega[j, k, 0]
-    oz = omega[j, k, 2]
-    if free:
+@njit(cache=True, nogil=True, inline="always", fastmath=FASTMATH)
+def _log_lobe_point(is_de, free, grad, series, c, omega, tfix, sfix, n):
+    """log L at sub-sample point n and, with ``grad``, d log L/dx_1..3 (unused ones 0;
+    d log L/dx_0 = 1): (log L, d1, d2, d3). ``c``: :func:`_lobe_constants`; ``series`` its
+    series flag, passed as a constant so that each case is a loop of its own."""
+    a, lam, kappa, gamma, _, inv_g, c_kg, sp, cp = c
+    ox = omega[0, n]
+    oz = omega[2, n]
+    if free:  # t = 1 - p.omega = |p - omega|^2 / 2, no cancellation near the axis
         dx = ox - sp
-        dy = omega[j, k, 1]
+        dy = omega[1, n]
         dz = oz - cp
         t = 0.5 * (dx * dx + dy * dy + dz * dz)
     else:
-        t = tfix[j, k]
+        t = tfix[n]
     d1 = 0.0
     d2 = 0.0
     d3 = 0.0
     if is_de:
-        s = math.sqrt(t) if free else sfix[j, k]
-        if series:  # |gamma s| < 1.5e-3 everywhere
-            er, erp, ex = _exprel_and_prime(gamma * s)
+        s = math.sqrt(t) if free else sfix[n]
+        xg = gamma * s
+        if series:  # |gamma s| < 1.5e-3: exprel and its derivative by their series (error < x^5/720)
+            er = 1.0 + xg * (0.5 + xg * (1.0 / 6.0 + xg * (1.0 / 24.0 + xg * (1.0 / 120.0))))
+            erp = 0.5 + xg * (1.0 / 3.0 + xg * (1.0 / 8.0 + xg * (1.0 / 30.0 + xg * (1.0 / 144.0))))
+            ex = 1.0 + xg * er
             lg = a - kappa * s * er
             if grad:
                 d1 = -s * er
                 d2 = -kappa * s * s * erp
         else:  # kappa s exprel(gamma s) = (kappa/gamma)(e^{gamma s} - 1): no division
-            xg = gamma * s
-            ex = math.exp(xg) if xg < LOG_CLIP else math.exp(LOG_CLIP)
+            ex = exp_fast(min(xg, LOG_CLIP))
             em1 = ex - 1.0  # relative error eps/|x| where x is tiny, i.e. where it is ~0
             lg = a - c_kg * em1
             if grad:  # d/dkappa = -em1/gamma, d/dgamma = -(kappa/gamma)(s e^x - em1/gamma)
                 d1 = -em1 * inv_g
                 d2 = -c_kg * (s * ex - em1 * inv_g)
-        if grad and free and s > 1e-150:  # d log L/ds = -kappa e^{gamma s}, ds/dtheta_p = dt/(2 s)
-            d3 = -kappa * ex * (oz * sp - ox * cp) / (2.0 * s)
+        if grad and free:  # d log L/ds = -kappa e^{gamma s}, ds/dtheta_p = dt/(2 s); 0 on the axis
+            half_inv_s = 0.5 / s if s > 1e-150 else 0.0
+            d3 = -kappa * ex * (oz * sp - ox * cp) * half_inv_s
     else:
         lg = a - lam * t
         if grad:
             d1 = -lam * t
             if free:
                 d2 = -lam * (oz * sp - ox * cp)
-    if lg > LOG_CLIP:
-        lg = LOG_CLIP
-    return lg, d1, d2, d3
+    return min(lg, LOG_CLIP), d1, d2, d3
+
+
+# ----------------------------------------------------------------------------------------------
+# The two passes
+# ----------------------------------------------------------------------------------------------
+@njit(cache=True, nogil=True, inline="always", fastmath=FASTMATH)
+def _point_pass(is_de, free, grad, series, c, omega, w, tfix, sfix, wl, wg1, wg2, wg3):
+    """wl[n] = w[n] L(omega_n) and, with ``grad``, wg_i[n] = wl[n] d log L/dx_i at every point
+    (the vectorised loop)."""
+    for n in range(w.shape[0]):
+        lg, d1, d2, d3 = _log_lobe_point(is_de, free, grad, series, c, omega, tfix, sfix, n)
+        v = w[n] * exp_fast(lg)
+        wl[n] = v
+        if grad:
+            wg1[n] = v * d1
+            if is_de or free:
+                wg2[n] = v * d2
+            if is_de and free:
+                wg3[n] = v * d3
 
 
 @njit(cache=True, nogil=True, inline="always")
-def _bin_average(is_de, free, grad, c, omega, w, tfix, sfix, j):
-    """Bin average m_j over the sub-sample points of folded bin j and, with ``grad``, its
+def _lobe_points(is_de, free, grad, c, omega, w, tfix, sfix, wl, wg1, wg2, wg3):
+    """:func:`_point_pass` with the series flag of ``c`` made a constant."""
+    if is_de and c[4]:
+        _point_pass(is_de, free, grad, True, c, omega, w, tfix, sfix, wl, wg1, wg2, wg3)
+    else:
+        _point_pass(is_de, free, grad, False, c, omega, w, tfix, sfix, wl, wg1, wg2, wg3)
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _bin_sums(grad, P, wl, wg1, wg2, wg3, j, K):
+    """Bin average m_j of folded bin j (points j K .. j K + K - 1) and, with ``grad``, its
     derivatives: (m, dm/dx_1, dm/dx_2, dm/dx_3) (dm/dx_0 = m)."""
     m = 0.0
     g1 = 0.0
     g2 = 0.0
     g3 = 0.0
-    for k in range(w.shape[1]):
-        lg, d1, d2, d3 = _log_lobe_point(is_de, free, grad, c, omega, tfix, sfix, j, k)
-        wl = w[j, k] * math.exp(lg)
-        m += wl
+    for n in range(j * K, (j + 1) * K):
+        m += wl[n]
         if grad:
-            g1 += wl * d1
-            g2 += wl * d2
-            g3 += wl * d3
+            g1 += wg1[n]
+            if P > 2:
+                g2 += wg2[n]
+            if P > 3:
+                g3 += wg3[n]
     return m, g1, g2, g3
 
 
@@ -149,12 +227,18 @@ def _make_kernels(is_de, free, grad):
     compile-time constants of the closures, so every branch on them is resolved at compile time
     (twice as fast as run-time flags, measured); numba caches each closure separately."""
 
+    P = 2 + is_de + free  # a compile-time constant: the loops over parameters unroll
+
     @njit(cache=True, nogil=True)
     def predict(x, omega, w, tfix, sfix, m, jac):
-        P = x.shape[0]
+        J = m.shape[0]
+        K = w.shape[0] // J
+        wl = np.empty(w.shape[0])
+        wg = np.empty((3, w.shape[0] if grad else 1))
         c = _lobe_constants(is_de, free, x)
-        for j in range(w.shape[0]):
-            mj, g1, g2, g3 = _bin_average(is_de, free, grad, c, omega, w, tfix, sfix, j)
+        _lobe_points(is_de, free, grad, c, omega, w, tfix, sfix, wl, wg[0], wg[1], wg[2])
+        for j in range(J):
+            mj, g1, g2, g3 = _bin_sums(grad, P, wl, wg[0], wg[1], wg[2], j, K)
             m[j] = mj
             if grad:
                 jac[j, 0] = mj
@@ -166,18 +250,23 @@ def _make_kernels(is_de, free, grad):
 
     @njit(cache=True, nogil=True)
     def posterior(X, omega, w, tfix, sfix, d, isig, chi2, logprior):
-        W, P = X.shape
+        W = X.shape[0]
+        J = d.shape[0]
+        K = w.shape[0] // J
+        wl = np.empty(w.shape[0])
+        wg = np.empty((3, w.shape[0] if grad else 1))
         g = np.empty(MAXP)
         Fm = np.empty((MAXP, MAXP))
         Lc = np.empty((MAXP, MAXP))
         for i in range(W):
             c = _lobe_constants(is_de, free, X[i])
+            _lobe_points(is_de, free, grad, c, omega, w, tfix, sfix, wl, wg[0], wg[1], wg[2])
             acc = 0.0
             for p in range(P):
                 for q in range(P):
                     Fm[p, q] = 0.0
-            for j in range(w.shape[0]):
-                m, g[1], g[2], g[3] = _bin_average(is_de, free, grad, c, omega, w, tfix, sfix, j)
+            for j in range(J):
+                m, g[1], g[2], g[3] = _bin_sums(grad, P, wl, wg[0], wg[1], wg[2], j, K)
                 r = (m - d[j]) * isig[j]
                 acc += r * r
                 if grad:  # Fisher information of the bin averages
@@ -207,8 +296,10 @@ def predict_bins(is_de, free, grad, x, omega, w, tfix, sfix, m, jac):
     """Bin averages m[j] of the lobe with parameters x (scaled units) at every folded bin j;
     with ``grad`` also jac[j, p] = dm_j/dx_p (the least squares' forward model).
 
-    ``omega`` (J, K, 3) and ``w`` (J, K) are the sub-sample directions and weights, ``tfix``,
-    ``sfix`` (J, K) t = 1 - p.w and sqrt(t) of the fixed axis (unused, any shape, when ``free``).
+    The J bins' K sub-sample points are laid out flat, bin after bin (N = J K): ``omega``
+    (3, N) their directions' x, y, z, ``w`` (N,) their weights, ``tfix``, ``sfix`` (N,)
+    t = 1 - p.omega and sqrt(t) of the fixed axis (unused, any length, when ``free``);
+    :meth:`scatterlib.lobes.forward.Geometry.kernel_args` builds them.
     """
     _kernels(is_de, free, grad)[0](x, omega, w, tfix, sfix, m, jac)
 
@@ -224,10 +315,10 @@ def log_posterior_walkers(is_de, free, jeffreys, X, omega, w, tfix, sfix, d, isi
 
 def warm_up():
     """Compile (or load from cache) the kernels once, e.g. before forking workers."""
-    om = np.zeros((1, 1, 3))
-    om[0, 0, 2] = 1.0
-    w = np.ones((1, 1))
-    one = np.zeros((1, 1))
+    om = np.zeros((3, 1))
+    om[2, 0] = 1.0
+    w = np.ones(1)
+    one = np.zeros(1)
     for is_de in (False, True):
         for free in (False, True):
             P = 2 + is_de + free
