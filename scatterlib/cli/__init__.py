@@ -107,7 +107,7 @@ def unwind_on_sigterm() -> None:
 
 def main(argv: list[str] | None = None) -> int:
     global _pending
-    from scatterlib.cli.interrupt import exit_on_interrupt
+    from scatterlib.cli.interrupt import InterruptedAfter, exit_on_interrupt
 
     try:
         with exit_on_interrupt():          # nothing is written while the command is parsed
@@ -120,7 +120,8 @@ def main(argv: list[str] | None = None) -> int:
         if _pending or isinstance(exc, KeyboardInterrupt):
             _pending = False  # first, before any call: no re-raise from here on
             _disarm()
-            print("scatterlib: interrupted; no output was written", file=sys.stderr)
+            written = str(exc) if isinstance(exc, InterruptedAfter) else "no output was written"
+            print(f"scatterlib: interrupted; {written}", file=sys.stderr)
             return 130
         if isinstance(exc, ScatterlibError):
             print(f"scatterlib: error: {exc}", file=sys.stderr)

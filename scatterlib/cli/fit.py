@@ -53,7 +53,8 @@ def register(subparsers):
     p = subparsers.add_parser("fit", help=HELP, description=HELP + ". See docs/lobes.md.")
     p.add_argument("input", metavar="IN.h5", help="pencil simulation file (scatterlib simulate)")
     p.add_argument("-o", "--output", required=True, metavar="FITS.h5", help="output HDF5 file (written atomically)")
-    p.add_argument("--figures", metavar="DIR", help="also write the figures (PNG and PDF) to DIR")
+    p.add_argument("--figures", metavar="DIR", help="also write the figures (PNG and PDF) to DIR (replaced "
+                   "as a whole, only once every figure is drawn; drawn by --jobs processes)")
     p.add_argument("--light", choices=("multiple", "total"), default="multiple",
                    help="the light fitted: multiple = radiance_multiple, scattered twice or more, the "
                         "once-scattered ridge at phi = 0 left out (default; needs the order tallies); "
@@ -147,9 +148,15 @@ def _run(args) -> int:
     if not args.quiet:
         print(f"fit: wrote {args.output} ({time.perf_counter() - t0:.0f} s)", file=sys.stderr)
     if args.figures:
+        from scatterlib.cli.interrupt import InterruptedAfter
+        from scatterlib.io import atomic_dir
         from scatterlib.lobes.figures import make_figures
 
-        paths = make_figures(args.input, args.output, args.figures)
+        try:
+            with atomic_dir(args.figures) as tmp:  # all the figures or none
+                paths = make_figures(args.input, args.output, tmp, jobs=args.jobs)
+        except KeyboardInterrupt:
+            raise InterruptedAfter(f"{args.output} was written, no figures") from None
         if not args.quiet:
             print(f"fit: wrote {len(paths)} figures to {args.figures}", file=sys.stderr)
     return 0

@@ -24,6 +24,11 @@ STATUS = 130
 _SIGNALS = (signal.SIGINT, signal.SIGTERM)
 
 
+class InterruptedAfter(KeyboardInterrupt):
+    """An interrupt after a command had written some of its outputs; its text says which
+    (the command's one line then reads "scatterlib: interrupted; <text>")."""
+
+
 @contextlib.contextmanager
 def exit_on_interrupt(message: str = MESSAGE, status: int = STATUS):
     """While active, SIGINT and SIGTERM end the process at once with ``message`` on stderr

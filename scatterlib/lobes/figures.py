@@ -507,12 +507,25 @@ def fig_corner(ctx, b, outdir, paths):
     plt.close("all")
 
 
-def make_figures(sim_path, fit_path, outdir):
-    """Write every figure of the fits in ``fit_path`` (of ``sim_path``) to ``outdir``.
+_FIGURE_TASKS: list = []  # the figures of the make_figures call under way, for its forked workers
+
+
+def _draw_figure(i):
+    """Figure task ``i`` of :data:`_FIGURE_TASKS`; returns the paths it wrote."""
+    paths = []
+    _FIGURE_TASKS[i](paths)
+    return paths
+
+
+def make_figures(sim_path, fit_path, outdir, jobs: int = 1):
+    """Write every figure of the fits in ``fit_path`` (of ``sim_path``) to ``outdir``, the
+    figures shared among ``jobs`` worker processes (where they can be forked; else serially).
 
     Returns:
-        The paths written (PNG and PDF of each figure).
+        The paths written (PNG and PDF of each figure), in the same order for any ``jobs``.
     """
+    from scatterlib.workers import fork_available, map_in_workers
+
     pyplot()  # headless backend before any figure
     os.makedirs(outdir, exist_ok=True)
     ctx = _Ctx(sim_path, fit_path)
@@ -527,14 +540,24 @@ def make_figures(sim_path, fit_path, outdir):
 
     fb.flatten, fb.corner = nearest_fitted(fb.flatten), nearest_fitted(fb.corner)
     fb.profiles = [nearest_fitted(b) for b in fb.profiles]
-    paths = []
+    tasks = []  # the slowest first (the parameter maps, then the MCMC maps), so no worker idles at the end
     for variant in ("fixed", "free"):
         if ctx.has("sg", variant) or ctx.has("de", variant):
-            fig_lobes(ctx, fb.lobes, outdir, paths, variant)
-            fig_params(ctx, outdir, paths, variant)
-            fig_chi2(ctx, outdir, paths, variant)
-            fig_mcmc(ctx, outdir, paths, variant)
-    fig_profiles(ctx, fb.profiles, outdir, paths)
-    fig_flatten(ctx, fb.flatten, outdir, paths)
-    fig_corner(ctx, fb.corner, outdir, paths)
-    return paths
+            tasks += [lambda paths, v=variant: fig_params(ctx, outdir, paths, v),
+                      lambda paths, v=variant: fig_mcmc(ctx, outdir, paths, v),
+                      lambda paths, v=variant: fig_chi2(ctx, outdir, paths, v),
+                      lambda paths, v=variant: fig_lobes(ctx, fb.lobes, outdir, paths, v)]
+    tasks += [lambda paths: fig_profiles(ctx, fb.profiles, outdir, paths),
+              lambda paths: fig_corner(ctx, fb.corner, outdir, paths),
+              lambda paths: fig_flatten(ctx, fb.flatten, outdir, paths)]
+    _FIGURE_TASKS[:] = tasks
+    done = None
+    try:
+        if jobs > 1 and fork_available():
+            done = map_in_workers(_draw_figure, range(len(tasks)), min(jobs, len(tasks)), what="figure worker")
+            return [p for paths in done for p in paths]
+        return [p for i in range(len(tasks)) for p in _draw_figure(i)]
+    finally:
+        if done is not None:
+            done.close()  # stops the workers where an interrupt came between two figures
+        _FIGURE_TASKS.clear()

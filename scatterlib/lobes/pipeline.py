@@ -13,14 +13,13 @@ import json
 import os
 import sys
 import time
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import asdict, dataclass, field, fields
 
-import multiprocessing as mp
 
 import numpy as np
 
 from scatterlib.errors import ScatterlibError
+from scatterlib.workers import map_in_workers
 
 from . import fitfile as FF
 from . import flags as FL
@@ -299,17 +298,6 @@ def _init_worker(theta_edges, phi_edges, settings):
     _WORKER["grid"] = AngularGrid(theta_edges, phi_edges, settings.n_sub)
     _WORKER["settings"] = settings
     kernels.warm_up()
-
-
-def _init_worker_process(theta_edges, phi_edges, settings):
-    """:func:`_init_worker` in a worker process, which leaves interrupts to its parent: Ctrl-C
-    (SIGINT, sent to the whole process group) is ignored, SIGTERM kills it (the parent's
-    handler, inherited through fork, would raise KeyboardInterrupt here and print a traceback)."""
-    import signal
-
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-    signal.signal(signal.SIGTERM, signal.SIG_DFL)
-    _init_worker(theta_edges, phi_edges, settings)
 
 
 def start_estimates(data, grid: AngularGrid, models, irradiance=None) -> dict:
@@ -605,17 +593,6 @@ def _bin_tasks(sim: SimData, sel):
     return tasks
 
 
-def _stop_pool(ex: ProcessPoolExecutor) -> None:
-    """Stop a process pool now: drop the queued tasks and terminate the running workers."""
-    procs = list((getattr(ex, "_processes", None) or {}).values())  # shutdown() forgets them
-    ex.shutdown(wait=False, cancel_futures=True)
-    for proc in procs:
-        proc.terminate()
-    for proc in procs:
-        proc.join(5)
-    ex.shutdown(wait=True)
-
-
 def _run_tasks(sim: SimData, settings: FitSettings, tasks, report) -> list:
     """:func:`fit_bin` of every task, serially or in ``settings.jobs`` worker processes.
 
@@ -626,33 +603,22 @@ def _run_tasks(sim: SimData, settings: FitSettings, tasks, report) -> list:
     Raises:
         ScatterlibError: a worker process died (killed from outside).
     """
-    from concurrent.futures.process import BrokenProcessPool
-
     results = []
     step = max(1, len(tasks) // 10)
     if settings.jobs > 1:
-        method = "fork" if "fork" in mp.get_all_start_methods() else "spawn"
-        ctx = mp.get_context(method)
-        ex = ProcessPoolExecutor(settings.jobs, mp_context=ctx, initializer=_init_worker_process,
-                                 initargs=(sim.theta_edges, sim.phi_edges, settings))
-        try:
-            for n, res in enumerate(ex.map(fit_bin, tasks, chunksize=1), 1):
-                results.append(res)
-                if n % step == 0:
-                    report(n)
-        except BrokenProcessPool:
-            _stop_pool(ex)
-            raise ScatterlibError("a fit worker process died (killed from outside?)") from None
-        except BaseException:
-            _stop_pool(ex)
-            raise
-        ex.shutdown(wait=True)
+        done = map_in_workers(fit_bin, tasks, settings.jobs, _init_worker,
+                              (sim.theta_edges, sim.phi_edges, settings), what="fit worker")
     else:
         _init_worker(sim.theta_edges, sim.phi_edges, settings)
-        for n, task in enumerate(tasks, 1):
-            results.append(fit_bin(task))
+        done = map(fit_bin, tasks)
+    try:
+        for n, res in enumerate(done, 1):
+            results.append(res)
             if n % step == 0:
                 report(n)
+    finally:  # an interrupt in report() stops the workers too
+        if settings.jobs > 1:
+            done.close()
     return results
 
 

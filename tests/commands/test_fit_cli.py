@@ -310,6 +310,36 @@ def test_figures(fake, fitted, tmp_path):
                  "chi2_sg_vs_de_fixed", "flattening", "corner_de_fixed", "mcmc_fixed", "mcmc_free"):
         assert f"{stem}.png" in names and f"{stem}.pdf" in names, stem
     assert all(os.path.getsize(p) > 1000 for p in paths)
+    # two worker processes draw the same figures, the same list in the same order
+    par = make_figures(path, out, str(tmp_path / "fig2"), jobs=2)
+    assert [os.path.basename(p) for p in par] == [os.path.basename(p) for p in paths]
+    for a, b in zip(paths, par):
+        if a.endswith(".png"):
+            with open(a, "rb") as fa, open(b, "rb") as fb:
+                assert fa.read() == fb.read(), a
+
+
+@pytest.mark.parametrize("jobs", [1, 2])
+def test_interrupt_while_drawing_leaves_fits_and_no_figures(fake, tmp_path, capsys, monkeypatch, jobs):
+    """An interrupt in the figure phase (here raised by the corner plot, in a worker process
+    with --jobs 2): one line that says the fit file was written, exit 130, the figure folder
+    as it was before (no half of the figures, no temporary folder)."""
+    from scatterlib.lobes import figures as FG
+
+    def interrupted(*args):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(FG, "fig_corner", interrupted)
+    _, path, _ = fake
+    out, figs = tmp_path / "f.h5", tmp_path / "fig"
+    figs.mkdir()
+    (figs / "old.png").write_bytes(b"x")
+    rc = main(["fit", path, "-o", str(out), "--mcmc", "none", "--jobs", str(jobs), "-q", "--figures", str(figs)])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert rc == 130 and err == [f"scatterlib: interrupted; {out} was written, no figures"], err
+    assert FF.FitFile.open(str(out)).has("sg", "fixed")
+    assert sorted(os.listdir(tmp_path)) == ["f.h5", "fig"] and os.listdir(figs) == ["old.png"]
+
 
 @pytest.mark.parametrize("mcmc_args, expected", [
     (["--mcmc", "none"], set()),
