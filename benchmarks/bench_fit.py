@@ -2,9 +2,12 @@
 
     python benchmarks/bench_fit.py [SIM.h5] [--jobs N] [--mcmc-bins 100] [--sweep-point] [--profile]
                                    [--skip-lsq] [--models sg,de] [--de-coords anchor|native]
-                                   [--anchor-quantile Q]
+                                   [--anchor-quantile Q] [--light total|multiple]
 
-Without SIM.h5 a g = 0.9, albedo 0.5 pencil simulation (1e6 photons) is traced first.
+Without SIM.h5 a g = 0.9, albedo 0.5 pencil simulation (1e6 photons, with the order tallies) is
+traced first. ``--light`` picks the light fitted: ``total`` (all scattered light, the default, as
+in the benchmark's earlier numbers) or ``multiple`` (the once-scattered ridge left out, what the
+sweep fits by default; needs a SIM.h5 traced with ``--set order_split=4``).
 Prints
 
 * LSQ: the wall time of least squares for both models (fixed axis, then fixed and free axis)
@@ -97,6 +100,7 @@ def main():
     ap.add_argument("--models", default="sg,de", help="models of the MCMC part, comma-separated")
     ap.add_argument("--de-coords", help="DE sampling coordinates (anchor or native)")
     ap.add_argument("--anchor-quantile", type=float, help="2h = this Fisher-weighted quantile of s")
+    ap.add_argument("--light", default="total", help="light fitted: total or multiple")
     a = ap.parse_args()
     import scatterlib
     from scatterlib.cli import main as cli
@@ -107,9 +111,9 @@ def main():
     if sim_path is None:
         sim_path = os.path.join(tempfile.mkdtemp(), "pencil.h5")
         cli(["simulate", "--scene", "pencil", "--g", "0.9", "--albedo", "0.5", "--photons", "1e6", "--seed", "1",
-             "-o", sim_path, "--quiet"])
-    sim = P.read_simulation(sim_path)
-    print(f"grid {sim.radiance.shape}, jobs {a.jobs}, cpus {os.cpu_count()}, load {os.getloadavg()[0]:.1f}")
+             "--set", "order_split=4", "-o", sim_path, "--quiet"])
+    sim = P.read_simulation(sim_path, light=a.light)
+    print(f"light {a.light}, grid {sim.radiance.shape}, jobs {a.jobs}, cpus {os.cpu_count()}, load {os.getloadavg()[0]:.1f}")
     variants = ("fixed", "free")
     models = tuple(a.models.split(","))
     mc_kw = {k: v for k, v in (("de_coords", a.de_coords), ("anchor_quantile", a.anchor_quantile)) if v is not None}
