@@ -33,6 +33,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.optimize import brentq
 
 POWER_RANGE = (0.5, 2.0)  # the fitted power is clipped into this range
 MIN_BINS = 8  # fewer bins with >= 1 expected count: power 1 (equal-weight counts)
@@ -79,8 +80,8 @@ def fit_variance_model(m, err, solid_angle, use, count_weight: float) -> Varianc
     if np.count_nonzero(sel) < MIN_BINS or np.ptp(lm) < 0.5 or not np.any(ys > 0):
         return _with_power(1.0, lm, ys, count_weight)
     # The two quasi-likelihood score equations: phi(power) = sum(y) / sum(m^power) in closed
-    # form, then sum_j (y_j / mu_j - 1) log m_j = 0 for the power, by bisection (robust; a
-    # root outside POWER_RANGE is clipped to its end).
+    # form, then sum_j (y_j / mu_j - 1) log m_j = 0 for the power, by Brent's method on the
+    # bracket POWER_RANGE (a root outside it is clipped to its end).
     lc = lm - np.mean(lm)  # centred: the same root, better conditioned
 
     def score(power):
@@ -91,15 +92,10 @@ def fit_variance_model(m, err, solid_angle, use, count_weight: float) -> Varianc
     s_lo, s_hi = score(lo), score(hi)
     if s_lo * s_hi > 0:
         power = lo if abs(s_lo) < abs(s_hi) else hi
+    elif s_lo == 0 or s_hi == 0:
+        power = lo if s_lo == 0 else hi
     else:
-        for _ in range(50):
-            mid = 0.5 * (lo + hi)
-            s_mid = score(mid)
-            if s_mid * s_lo > 0:
-                lo, s_lo = mid, s_mid
-            else:
-                hi = mid
-        power = 0.5 * (lo + hi)
+        power = brentq(score, lo, hi, xtol=1e-12, rtol=4 * np.finfo(float).eps)
     return _with_power(power, lm, ys, count_weight)
 
 
