@@ -70,7 +70,7 @@ fit:
   # Doubles the least-squares fitting time (fit_total runs no emcee).
   compare_total: true
   # Extra arguments of every `scatterlib fit` call (see `scatterlib fit --help`). [] = emcee on
-  # the default bins (a coarse sub-grid + the figure bins) at every point, ~3 CPU minutes at
+  # the default bins (a coarse sub-grid + the figure bins) at every point, ~1.5 CPU minutes at
   # g 0.9, albedo 0.5 (benchmarks/bench_fit.py --sweep-point); ["--mcmc", "none"] fits by least
   # squares only (Jacobian uncertainties), except at `mcmc_points`.
   args: []
