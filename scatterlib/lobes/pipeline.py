@@ -15,7 +15,6 @@ import sys
 import time
 from dataclasses import asdict, dataclass, field, fields
 
-
 import numpy as np
 
 from scatterlib.errors import ScatterlibError

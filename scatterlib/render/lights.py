@@ -28,7 +28,7 @@ from scatterlib.render.layout import (
     LIGHT_SPHERE, LIGHT_SPOT, SF_AREA, SF_H, SF_N, SF_P, SF_R, SF_S,
 )
 from scatterlib.render.schema import (
-    SceneError, check_keys, choice, loc, mapping, number, rgb, vector,
+    check_keys, choice, mapping, number, rgb, vector,
 )
 from scatterlib.render.shapes import rectangle_params
 from scatterlib.rng import next_uniform

@@ -48,11 +48,15 @@ import math
 import tempfile
 import time as _time
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from scatterlib.errors import ScatterlibError
 from scatterlib.render.scene import Scene
+
+if TYPE_CHECKING:
+    from scatterlib.render.film import Image
 
 DEFAULT_VARIANT = "scalar_rgb"
 # Russian roulette depth given to volpathmis (see the module docstring: its roulette is biased
@@ -279,7 +283,7 @@ def scene_dict(scene: Scene, spp: int | None = None, seed: int | None = None,
 
 
 def render_mitsuba(scene: Scene, spp: int | None = None, runs: int = 8, seed: int = 0,
-                   variant: str = DEFAULT_VARIANT, threads: int = 0, **convert) -> "Image":
+                   variant: str = DEFAULT_VARIANT, threads: int = 0, **convert) -> Image:
     """Render ``scene`` with Mitsuba 3 as ``runs`` independent renders (seeds seed + i,
     ``spp // runs`` samples each) and return their mean with its standard error.
 

@@ -174,8 +174,6 @@ def _mesh_contains(V: np.ndarray, F: np.ndarray, x: np.ndarray) -> bool:
 
 
 def parse_shape(i: int, data, media: dict, scene_dir: Path, where: str) -> Shape:
-    from scatterlib.render.schema import choice
-
     d = mapping(data, where)
     typ = d.get("type")
     if typ is None:

@@ -15,7 +15,6 @@ bin (tests/helpers/compare.py; these runs have up to ~100). The lower tail catch
 that are not independent (a seed ignored: chi2 = 0).
 """
 
-import numpy as np
 import pytest
 from scipy import stats
 
