@@ -53,6 +53,13 @@ LAUNCH_PHOTONS = 1 << 18
 PRIVATE_TALLY_BYTES = 1 << 20
 INSTALL_HINT = 'install PoCL, the CPU OpenCL driver: pip install "pyopencl[pocl]"'
 
+# PyPI's pyopencl wheels carry PoCL 3.0 on LLVM 14, which does not know CPUs newer than it (e.g.
+# AMD Zen 5): it calls them "generic", a CPU LLVM's x86 back end refuses. pyopencl's loader uses
+# the system's drivers (/etc/OpenCL/vendors) wherever they are installed (docs/opencl.md).
+UNKNOWN_CPU_HINT = ("the PoCL that comes with pyopencl does not know this CPU; install the "
+                    "system's PoCL (Debian, Ubuntu: apt-get install pocl-opencl-icd), which "
+                    "pyopencl then uses, or use --backend numba")
+
 _PROGRAMS: dict = {}             # (device, record_path) -> (context, queue, program)
 
 
@@ -180,10 +187,20 @@ def _program(device, record_path: int):
             try:
                 prg = cl.Program(ctx, kernel_source(record_path)).build()
             except cl.RuntimeError as exc:
-                raise ScatterlibError(f"OpenCL kernel build failed on {device_name(device)}: "
-                                      f"{str(exc).strip().splitlines()[-1]}") from None
+                raise ScatterlibError(build_failure(device, str(exc))) from None
         _PROGRAMS[key] = (ctx, queue, prg)
     return _PROGRAMS[key]
+
+
+def build_failure(device, log: str) -> str:
+    """The one-line message of a failed kernel build: the compiler's last error line (else the
+    log's last line) and, where PoCL does not know the CPU, what to install."""
+    lines = [ln.strip() for ln in log.strip().splitlines() if ln.strip()]
+    errors = [ln for ln in lines if "error" in ln.lower() and "clBuildProgram" not in ln]
+    msg = f"OpenCL kernel build failed on {device_name(device)}: {(errors or lines or ['?'])[-1]}"
+    if "unknown target CPU" in log:
+        msg += f" ({UNKNOWN_CPU_HINT})"
+    return msg
 
 
 class SmokeTestFailed(RuntimeError):

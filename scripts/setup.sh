@@ -10,4 +10,26 @@ if [ ! -x .venv/bin/python ]; then
 fi
 .venv/bin/python -m pip install --quiet --upgrade pip
 .venv/bin/python -m pip install --quiet -e ".[test,workflow,mitsuba]"
+# OpenCL: the PoCL that comes with pyopencl (LLVM 14) cannot compile for CPUs newer than LLVM 14
+# (e.g. AMD Zen 5: "unknown target CPU 'generic'"); the system's PoCL can, and pyopencl uses the
+# system's drivers wherever they are installed (docs/opencl.md). Installed here where needed and
+# possible (root with apt-get); elsewhere a warning: numba works, the OpenCL backend does not.
+opencl_probe() {
+    local dir rc=0
+    dir=$(mktemp -d)
+    .venv/bin/scatterlib simulate --scene point --photons 100 --backend opencl -o "$dir/probe.h5" --quiet 2>&1 || rc=$?
+    rm -rf "$dir"
+    return $rc
+}
+if ! msg=$(opencl_probe); then
+    if [[ $msg == *"unknown target CPU"* ]] && [ "$(id -u)" = 0 ] && command -v apt-get > /dev/null; then
+        echo "setup: pyopencl's PoCL cannot compile for this CPU; installing the system's (apt-get install pocl-opencl-icd)"
+        export DEBIAN_FRONTEND=noninteractive
+        apt-get install -y -qq pocl-opencl-icd > /dev/null 2>&1 || \
+            { apt-get update -qq && apt-get install -y -qq pocl-opencl-icd > /dev/null; }
+        msg=$(opencl_probe) || { echo "setup: error: still no OpenCL after installing PoCL: $msg" >&2; exit 1; }
+    else
+        echo "setup: warning: the OpenCL backend does not work here: $msg" >&2
+    fi
+fi
 .venv/bin/python -c "import scatterlib, numba, h5py, pyopencl, snakemake, mitsuba; print('setup: scatterlib', scatterlib.__version__, 'ready in .venv')"
