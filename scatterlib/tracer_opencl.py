@@ -53,9 +53,7 @@ LAUNCH_PHOTONS = 1 << 18
 PRIVATE_TALLY_BYTES = 1 << 20
 INSTALL_HINT = 'install PoCL, the CPU OpenCL driver: pip install "pyopencl[pocl]"'
 
-# PyPI's pyopencl wheels carry PoCL 3.0 on LLVM 14, which does not know CPUs newer than it (e.g.
-# AMD Zen 5): it calls them "generic", a CPU LLVM's x86 back end refuses. pyopencl's loader uses
-# the system's drivers (/etc/OpenCL/vendors) wherever they are installed (docs/opencl.md).
+# what a build failing with "unknown target CPU" needs (docs/opencl.md, "PyPI's PoCL and new CPUs")
 UNKNOWN_CPU_HINT = ("the PoCL that comes with pyopencl does not know this CPU; install the "
                     "system's PoCL (Debian, Ubuntu: apt-get install pocl-opencl-icd), which "
                     "pyopencl then uses, or use --backend numba")

@@ -10,10 +10,9 @@ if [ ! -x .venv/bin/python ]; then
 fi
 .venv/bin/python -m pip install --quiet --upgrade pip
 .venv/bin/python -m pip install --quiet -e ".[test,workflow,mitsuba]"
-# OpenCL: the PoCL that comes with pyopencl (LLVM 14) cannot compile for CPUs newer than LLVM 14
-# (e.g. AMD Zen 5: "unknown target CPU 'generic'"); the system's PoCL can, and pyopencl uses the
-# system's drivers wherever they are installed (docs/opencl.md). Installed here where needed and
-# possible (root with apt-get); elsewhere a warning: numba works, the OpenCL backend does not.
+# OpenCL: where pyopencl's own PoCL cannot compile for this CPU ("unknown target CPU", e.g. AMD
+# Zen 5; docs/opencl.md, "PyPI's PoCL and new CPUs"), install the system's PoCL if root with
+# apt-get, else warn (numba works, the OpenCL backend does not).
 opencl_probe() {
     local dir rc=0
     dir=$(mktemp -d)
