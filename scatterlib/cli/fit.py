@@ -44,7 +44,7 @@ OPTION_OF_SETTING = {
     "mcmc_stride": "--mcmc-stride", "mcmc_bins": "--mcmc-bin", "mcmc_variants": "--mcmc-variants",
     "mcmc_settings.n_tau": "--mcmc-ntau", "mcmc_settings.max_steps": "--mcmc-max-steps",
     "mcmc_settings.n_walkers": "--mcmc-walkers", "mcmc_settings.prior": "--mcmc-prior", "seed": "--seed",
-    "mcmc_settings.independence": "--mcmc-independence",
+    "mcmc_settings.independence": "--mcmc-independence", "mcmc_settings.de_shape_scale": "--mcmc-de-shape",
     "jobs": "--jobs",
 }
 
@@ -90,6 +90,9 @@ def register(subparsers):
                         "0 = differential-evolution moves only)")
     p.add_argument("--mcmc-prior", choices=("jeffreys", "flat"), default="jeffreys",
                    help="MCMC prior inside the parameter bounds: Jeffreys (default) or flat in the fitted parameters")
+    p.add_argument("--mcmc-de-shape", type=float, default=3.0, metavar="SCALE",
+                   help="sd of the double exponential's shape prior, a Gaussian in its bend gamma / (kappa + "
+                        "1/sqrt 2) (default 3; 0 = none; docs/lobes.md)")
     p.add_argument("--seed", type=int, default=0, help="base seed of the MCMC (default 0)")
     p.add_argument("--jobs", type=int, default=os.cpu_count() or 1, help="worker processes (default: all cores)")
     p.add_argument("-q", "--quiet", action="store_true", help="no progress on stderr")
@@ -129,7 +132,7 @@ def _run(args) -> int:
         mcmc_variants=tuple(v for v in args.mcmc_variants if v in args.variants),
         mcmc_settings=MC.McmcSettings(n_walkers=args.mcmc_walkers, n_tau=args.mcmc_ntau,
                                       max_steps=args.mcmc_max_steps, prior=args.mcmc_prior,
-                                      independence=args.mcmc_independence),
+                                      independence=args.mcmc_independence, de_shape_scale=args.mcmc_de_shape),
         seed=args.seed, jobs=args.jobs,
     )
     settings.validate()

@@ -2,10 +2,11 @@
 
 Likelihood: the same Gaussian (linear-space, sigma-weighted) likelihood as the
 least squares, on the mirror-folded data (exactly equivalent, see ``data``).
-Priors: flat in the fitted parameters inside the bounds of
-:mod:`scatterlib.lobes.forward` (log mu, log lambda | log M, kappa, gamma), and
-flat on the circle for a free theta_p. The log-probability is vectorised over
-walkers (``vectorize=True``).
+Priors (``prior``): Jeffreys' sqrt(det F) (default) or flat in the fitted parameters (log mu,
+log lambda | log M, kappa, gamma), zero outside the bounds of :mod:`scatterlib.lobes.forward`,
+flat on the circle for a free theta_p; for DE times the shape prior, a Gaussian of sd
+``de_shape_scale`` in the lobe's bend eta = :func:`models.de_shape` (docs/lobes.md, "DE shape
+prior"). The log-probability is vectorised over walkers (``vectorize=True``).
 
 Sampled coordinates (:mod:`scatterlib.lobes.reparam`): SG in its fitted parameters; DE by
 default in anchor coordinates u = (log L(0), log L(h), log L(2h) [, theta_p]), whose posterior
@@ -20,8 +21,10 @@ Walkers start from N(u(x_lsq), J C_lsq J^T), J = du/dx (C_lsq with each directio
 a tenth of the allowed range), which is already close to the posterior; the independence
 proposal, a Student t centred there, is refitted to the walkers after a pilot of ``pilot`` steps
 and the pilot discarded (again, discarding the chain so far, where a chunk accepts fewer than
-MIN_INDEPENDENCE_ACCEPTANCE of its proposals; after MAX_ADAPTATIONS refits the DE moves go on
-alone), so the chain kept is one fixed Metropolis-Hastings kernel. Chains then grow in chunks
+MIN_INDEPENDENCE_ACCEPTANCE of its proposals or the walkers spread wider than the t,
+SPREAD_REFIT; such a refit makes it a defensive mixture of t's on a Gaussian mixture fitted to
+the chain; after MAX_ADAPTATIONS refits the DE moves go on alone), so the chain kept is one
+fixed Metropolis-Hastings kernel. Chains then grow in chunks
 (MIN_CHUNK..``chunk`` steps, each to the length the last tau asks for) until they are at least
 ``n_tau`` integrated autocorrelation times long
 and the estimate of tau has settled (relative change < ``tau_rtol``), or the
@@ -67,6 +70,19 @@ MIN_CHUNK = 20  # the shortest chunk between two estimates of tau
 # refit included); after that the DE moves go on alone
 MIN_INDEPENDENCE_ACCEPTANCE = 0.1
 MAX_ADAPTATIONS = 4
+# ... and so does a chain whose walkers, since the proposal was fitted, spread wider than its t:
+# the largest eigenvalue of C_t^-1 C_chain above SPREAD_REFIT (more than twice the t's sd in
+# some direction). Such a chain found posterior mass the t misses (a curved ridge, a second
+# mode) and can accept enough proposals not to trip the rule above while the DE moves explore
+# that mass, slowly (tau growing chunk after chunk, seen in free-axis DE chains of narrow lobes)
+SPREAD_REFIT = 4.0
+# A refit after the pilot's makes the proposal a defensive mixture (IndependenceMove.set_mixture):
+# t's on the components of a Gaussian mixture of up to MIXTURE_COMPONENTS fitted to the chain
+# since the last fit (_mixture_fit), and DEFENSIVE_SHARE of a t fitted to the chain's mean and
+# covariance. It follows a curved ridge or two modes where one t cannot
+MIXTURE_COMPONENTS = 4
+MIXTURE_POINTS = 1000  # the points the mixture is fitted to, at most (drawn from the chain)
+DEFENSIVE_SHARE = 0.2
 # A chain stops early, not converged, once it is GIVE_UP_LENGTH steps long and its tau asks for
 # more than twice the length the rest of the step budget can give (estimates of tau from a
 # chain of a few tau tend to be low, not high, so this stops only chains that cannot make it)
@@ -81,6 +97,7 @@ class McmcSettings:
     chunk: int = 100  # steps between two checks of tau (mean overshoot of the 50 tau: half a chunk)
     max_steps: int = 5000
     prior: str = "jeffreys"  # or "flat" (flat in the fitted parameters inside the bounds)
+    de_shape_scale: float = 3.0  # sd of the DE shape prior's Gaussian in models.de_shape; 0 = none
     de_coords: str = "anchor"  # DE_COORDS
     anchor_quantile: float = R.ANCHOR_SPAN_QUANTILE  # 2h = this Fisher-weighted quantile of s
     independence: float = 0.7  # share of independence proposals (the rest: DE moves); 0 = none
@@ -120,11 +137,15 @@ class McmcResult:
     restarts: int = 0  # restarts at a better optimum than the least squares' (see MAX_RESTARTS)
 
 
-def log_probability_factory(spec: F.ModelSpec, data: LobeData, geom: F.Geometry, prior: str = "jeffreys"):
-    """Vectorised log posterior: X (W, P) -> (W,): -chi^2/2 plus the log prior (``PRIORS``),
-    -inf outside the bounds."""
+def log_probability_factory(spec: F.ModelSpec, data: LobeData, geom: F.Geometry, prior: str = "jeffreys",
+                            de_shape_scale: float = 0.0):
+    """Vectorised log posterior: X (W, P) -> (W,): -chi^2/2 plus the log prior (``PRIORS``;
+    for DE times the shape prior N(eta; 0, ``de_shape_scale``^2), eta = models.de_shape, where
+    the scale is > 0), -inf outside the bounds."""
     if prior not in PRIORS:
         raise ValueError(f"prior must be one of {PRIORS}")
+    if not de_shape_scale >= 0:
+        raise ValueError("the DE shape prior's scale must be >= 0")
     d = np.ascontiguousarray(data.d[data.used])
     isig = np.ascontiguousarray(1.0 / data.sigma[data.used])
     lo, hi = spec.bounds
@@ -142,6 +163,8 @@ def log_probability_factory(spec: F.ModelSpec, data: LobeData, geom: F.Geometry,
             chi2, logprior = np.empty(n), np.empty(n)
             kernels.log_posterior_walkers(is_de, free, jeffreys, Xi, omega, w, tfix, sfix, d, isig, chi2, logprior)
             lp = -0.5 * chi2 + logprior
+            if is_de and de_shape_scale > 0:
+                lp -= 0.5 * (M.de_shape(Xi[:, 1], Xi[:, 2]) / de_shape_scale) ** 2
             out[inside] = np.where(np.isfinite(lp), lp, -np.inf)
         return out
 
@@ -231,12 +254,48 @@ def _independence_proposal(spec, u0, C):
         return None
 
 
-def _pilot_moments(chain, periodic, centre):
-    """Mean and covariance of a pilot chain (steps, W, P), its angle unwrapped about ``centre``."""
+def _chain_points(chain, periodic, centre):
+    """A chain (steps, W, P) as points (steps W, P), its angle unwrapped about ``centre``."""
     flat = chain.reshape(-1, chain.shape[-1]).copy()
     if periodic is not None:
         flat[:, periodic] = centre[periodic] + wrap_angle(flat[:, periodic] - centre[periodic])
-    return flat.mean(axis=0), np.cov(flat, rowvar=False)
+    return flat
+
+
+def _mixture_fit(points, rng, max_components=MIXTURE_COMPONENTS, max_points=MIXTURE_POINTS):
+    """A Gaussian mixture fitted to ``points`` (N, P) for a mixture proposal: (means (K, P),
+    covariances (K, P, P), weights (K,), mean, covariance of all points). scikit-learn's EM
+    (``GaussianMixture``, full covariances, k-means++ starts) on at most ``max_points`` of the
+    points drawn at random, with 1 .. ``max_components`` components, the number chosen by the
+    Bayesian information criterion (Schwarz 1978); fitted in coordinates scaled to unit
+    variance, so that its covariance floor ``reg_covar`` means the same in every one.
+
+    Raises:
+        numpy.linalg.LinAlgError: the points do not vary in some coordinate (no mixture to fit;
+            the caller goes on without the independence proposal).
+    """
+    from sklearn.mixture import GaussianMixture
+
+    mean, cov = points.mean(axis=0), np.atleast_2d(np.cov(points, rowvar=False))
+    sd = np.sqrt(np.diag(cov))
+    if not np.all(np.isfinite(sd) & (sd > 0)):
+        raise np.linalg.LinAlgError("the chain does not vary in every coordinate")
+    if points.shape[0] > max_points:
+        points = points[rng.choice(points.shape[0], size=max_points, replace=False)]
+    z = (points - mean) / sd
+    best, best_bic = None, np.inf
+    seed = int(rng.integers(2**31 - 1))
+    for k in range(1, min(max_components, z.shape[0] // (4 * z.shape[1])) + 1):
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # EM stopping at max_iter: still a usable proposal
+            gm = GaussianMixture(k, covariance_type="full", reg_covar=1e-6, init_params="k-means++",
+                                 random_state=seed).fit(z)
+        bic = gm.bic(z)
+        if bic < best_bic:
+            best, best_bic = gm, bic
+    if best is None:  # too few points for even one component's covariance: one t
+        return mean[None], cov[None], np.ones(1), mean, cov
+    return mean + best.means_ * sd, best.covariances_ * np.outer(sd, sd), best.weights_, mean, cov
 
 
 def _periodic_quantiles(samples, centre):
@@ -266,7 +325,8 @@ def run(
     nan = np.full(P, np.nan)
     try:
         coords = sampling_coordinates(spec, fit, data, grid, settings)
-        log_prob = sampled_log_probability(log_probability_factory(spec, data, geom, settings.prior), coords)
+        log_prob = sampled_log_probability(
+            log_probability_factory(spec, data, geom, settings.prior, settings.de_shape_scale), coords)
 
         def begin(x0):
             """Walkers and a fresh independence proposal round x0 (the chain's start or restart):
@@ -319,16 +379,23 @@ def run(
                 restarts += 1
                 length, tau_prev, adaptations = 0, None, 0
                 continue
+            since = (None if proposal is None or piloting
+                     else _chain_points(sampler.get_chain(), spec.periodic_index, u0))  # since the last fit
             if (proposal is not None and steps < settings.max_steps
-                    and (piloting or not proposal.acceptance >= MIN_INDEPENDENCE_ACCEPTANCE)):
-                # (re)fit the independence proposal to the walkers of this chunk (the pilot's
-                # second half) and discard the chain so far: the chain kept is one fixed
-                # Metropolis-Hastings kernel; after MAX_ADAPTATIONS refits, DE moves only
+                    and (piloting or not proposal.acceptance >= MIN_INDEPENDENCE_ACCEPTANCE
+                         or (length >= 2 * MIN_CHUNK and proposal.spread(since) > SPREAD_REFIT))):
+                # (re)fit the independence proposal, to the pilot's second half (one t) or to the
+                # chain since the last fit (a mixture), and discard the chain so far: the chain
+                # kept is one fixed Metropolis-Hastings kernel; after MAX_ADAPTATIONS refits, DE
+                # moves only
                 if adaptations < MAX_ADAPTATIONS:
-                    mean, cov = _pilot_moments(sampler.get_chain(discard=length - (n + 1) // 2 if piloting else length - n),
-                                               spec.periodic_index, u0)
                     try:
-                        proposal.set_proposal(mean, cov)
+                        if piloting:
+                            pilot = _chain_points(sampler.get_chain(discard=length - (n + 1) // 2),
+                                                  spec.periodic_index, u0)
+                            proposal.set_proposal(pilot.mean(axis=0), np.cov(pilot, rowvar=False))
+                        else:
+                            proposal.set_mixture(*_mixture_fit(since, rng), defensive=DEFENSIVE_SHARE)
                     except np.linalg.LinAlgError:
                         proposal = None
                     adaptations += 1

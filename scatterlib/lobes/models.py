@@ -47,6 +47,7 @@ __all__ = [
     "de_internal_from_seed",
     "de_log_integral",
     "de_mean_cosine",
+    "de_shape",
     "logsumexp",
 ]
 
@@ -224,6 +225,22 @@ def de_log_integral(log_m, kappa, gamma):
     logf = np.where(w > 0, logf, -np.inf)
     flat = logf.reshape(logf.shape[:-2] + (-1,))
     return log_m + np.log(4.0 * np.pi) + logsumexp(flat, axis=-1)
+
+
+S_ANTIPODE = np.sqrt(2.0)  # s = sqrt(1 - p.w) at the antipode, the largest s
+
+
+def de_shape(kappa, gamma):
+    """The DE lobe's bend in units of its own width, eta = gamma / (kappa + 1/sqrt 2).
+
+    The slope of -log L in s is kappa e^(gamma s): across s in [0, S] it changes by the factor
+    e^(gamma S). Taking for S the lobe's first e-fold, s = 1/kappa, or for a lobe too broad to
+    fall by e the whole sphere, s = sqrt 2, smoothly (1/S = kappa + 1/sqrt 2), eta = gamma S
+    is the log of that factor: 0 for a pure exponential in s, large and positive for a lobe
+    with a flat top and a cliff, negative for a peak on a plateau. The MCMC's shape prior
+    (mcmc.McmcSettings.de_shape_scale) is a zero-mean Gaussian in eta.
+    """
+    return np.asarray(gamma, dtype=float) / (np.asarray(kappa, dtype=float) + 1.0 / S_ANTIPODE)
 
 
 def de_mean_cosine(kappa, gamma):

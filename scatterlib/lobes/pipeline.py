@@ -190,6 +190,8 @@ class FitSettings:
             raise SettingsError("mcmc_settings.de_coords", f"must be one of {', '.join(MC.DE_COORDS)}")
         if not 0 < ms.anchor_quantile <= 1:
             raise SettingsError("mcmc_settings.anchor_quantile", "must be in (0, 1]")
+        if not (np.isfinite(ms.de_shape_scale) and ms.de_shape_scale >= 0):
+            raise SettingsError("mcmc_settings.de_shape_scale", "must be >= 0 (0: no shape prior)")
         if not 0 <= ms.independence < 1:
             raise SettingsError("mcmc_settings.independence", "must be in [0, 1)")
         if ms.pilot < 0:
@@ -217,6 +219,7 @@ class FitSettings:
         ms_d.setdefault("prior", "flat")
         ms_d.setdefault("de_coords", "native")
         ms_d.setdefault("independence", 0.0)  # files from before the independence proposal
+        ms_d.setdefault("de_shape_scale", 0.0)  # files from before the DE shape prior
         try:
             ms = MC.McmcSettings(**ms_d)
             for f in fields(cls):

@@ -60,6 +60,9 @@ class IndependenceMove(emcee.moves.MHMove):
     location is wrapped into (-pi, pi] before q is evaluated, so that q is a density on the
     circle and the move the same for every copy of an angle.
 
+    :meth:`set_mixture` makes q a defensive mixture of t's instead (a kernel density estimate
+    of a target one t fits badly: a curved ridge, several modes).
+
     Args:
         mean: (P,) location of q.
         cov: (P, P) positive-definite scale matrix of q (the covariance of the t is
@@ -94,21 +97,76 @@ class IndependenceMove(emcee.moves.MHMove):
         return state, accepted
 
     def set_proposal(self, mean, cov):
-        """Move q to location ``mean`` and scale ``cov`` (same shapes as in the constructor)."""
+        """Make q the one t of location ``mean`` and scale ``cov`` (shapes as in the constructor)."""
         self.chol = np.linalg.cholesky(np.asarray(cov, dtype=float))
         self.mean = np.array(mean, dtype=float)
+        self.mixture = None
         self.reset_counts()
+
+    def set_mixture(self, locs, scales, weights, mean, cov, defensive: float = 0.2):
+        """Make q a defensive mixture (Hesterberg 1995, Technometrics 37, 185): with weight
+        ``defensive`` the t of :meth:`set_proposal` (``mean``, ``cov``), the rest shared by t's
+        of locations ``locs`` (K, P) and scales ``scales`` (K, P, P) in the proportions
+        ``weights`` (K,), e.g. a Gaussian mixture fitted to the target. The defensive part
+        bounds p/q wherever the single t would (q >= ``defensive`` times that t), so the chain
+        stays uniformly ergodic.
+
+        Raises:
+            numpy.linalg.LinAlgError: a scale is not positive definite.
+            ValueError: ``defensive`` is not in (0, 1), or the weights are not positive.
+        """
+        if not 0 < defensive < 1:
+            raise ValueError("the defensive share must be in (0, 1)")
+        locs = np.atleast_2d(np.asarray(locs, dtype=float))
+        k, p = locs.shape
+        weights = np.broadcast_to(np.asarray(weights, dtype=float), (k,))
+        if not np.all(weights > 0):
+            raise ValueError("the mixture's weights must be positive")
+        chols = np.linalg.cholesky(np.concatenate([np.asarray(cov, dtype=float)[None],
+                                                   np.asarray(scales, dtype=float).reshape(k, p, p)]))
+        self.chol, self.mean = chols[0], np.array(mean, dtype=float)
+        locs = np.vstack([self.mean[None], locs])
+        weights = np.concatenate([[defensive], (1.0 - defensive) * weights / np.sum(weights)])
+        inv = np.linalg.inv(chols)
+        # log of weight / |chol|: the t's normalisations, up to the constant they share
+        log_c = np.log(weights) - np.sum(np.log(np.diagonal(chols, axis1=1, axis2=2)), axis=1)
+        self.mixture = (locs, chols, inv, weights, log_c)
+        self.reset_counts()
+
+    def spread(self, samples) -> float:
+        """How much wider than q's (single or defensive) t the points ``samples`` (N, P) spread:
+        the largest eigenvalue of C_t^-1 C_samples, C_t = cov df / (df - 2) the t's covariance
+        (1 where they match; the angle taken as given, unwrap it first)."""
+        c = np.atleast_2d(np.cov(np.asarray(samples, dtype=float), rowvar=False)) * (self.df - 2) / self.df
+        a = np.linalg.solve(self.chol, np.linalg.solve(self.chol, c).T)  # L^-1 C L^-T
+        return float(np.max(np.linalg.eigvalsh(0.5 * (a + a.T))))
+
+    def _wrapped(self, delta):
+        if self.periodic is not None:
+            delta[..., self.periodic] = (delta[..., self.periodic] + np.pi) % (2 * np.pi) - np.pi
+        return delta
 
     def log_density(self, X):
         """log q(X) up to a constant, X (W, P) -> (W,)."""
-        delta = np.atleast_2d(X) - self.mean
-        if self.periodic is not None:
-            delta[:, self.periodic] = (delta[:, self.periodic] + np.pi) % (2 * np.pi) - np.pi
-        z = np.linalg.solve(self.chol, delta.T)  # triangular: L z = delta
-        return -0.5 * (self.df + self.mean.size) * np.log1p(np.sum(z * z, axis=0) / self.df)
+        X = np.atleast_2d(X)
+        p = X.shape[1]
+        if self.mixture is None:
+            z = np.linalg.solve(self.chol, self._wrapped(X - self.mean).T)  # triangular: L z = delta
+            return -0.5 * (self.df + p) * np.log1p(np.sum(z * z, axis=0) / self.df)
+        locs, _, inv, _, log_c = self.mixture
+        delta = self._wrapped(X[:, None, :] - locs[None])  # (W, K + 1, P)
+        z = np.einsum("kij,wkj->wki", inv, delta)
+        terms = log_c - 0.5 * (self.df + p) * np.log1p(np.sum(z * z, axis=2) / self.df)
+        top = np.max(terms, axis=1)
+        return top + np.log(np.sum(np.exp(terms - top[:, None]), axis=1))
 
     def _proposal(self, coords, random):
         n, p = coords.shape
-        z = random.randn(n, p) @ self.chol.T
-        x = self.mean + z * np.sqrt(self.df / random.chisquare(self.df, n))[:, None]
+        if self.mixture is None:
+            loc, z = self.mean, random.randn(n, p) @ self.chol.T
+        else:
+            locs, chols, _, weights, _ = self.mixture
+            comp = random.choice(weights.size, size=n, p=weights)
+            loc, z = locs[comp], np.einsum("nij,nj->ni", chols[comp], random.randn(n, p))
+        x = loc + z * np.sqrt(self.df / random.chisquare(self.df, n))[:, None]
         return x, self.log_density(coords) - self.log_density(x)

@@ -233,6 +233,8 @@ SETTING_ERRORS = [
     (["--mcmc-max-steps", "50"], "mcmc_settings.max_steps", "--mcmc-max-steps must be >= the chunk (100)"),
     (["--mcmc-walkers", "5"], "mcmc_settings.n_walkers", "--mcmc-walkers must be >= 8 (0: the default)"),
     (["--min-nonzero", "0"], "min_nonzero", "--min-nonzero must be >= 1"),
+    (["--mcmc-de-shape", "-1"], "mcmc_settings.de_shape_scale", "--mcmc-de-shape must be >= 0 (0: no shape prior)"),
+    (["--mcmc-de-shape", "nan"], "mcmc_settings.de_shape_scale", "--mcmc-de-shape must be >= 0 (0: no shape prior)"),
     (["--mcmc", "list", "--mcmc-bin", "7,0"], "mcmc_bins",
      "--mcmc-bin entry (7, 0) is outside the (rho, z) grid (3, 4)"),
 ]

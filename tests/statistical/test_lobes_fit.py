@@ -17,6 +17,9 @@ random seed):
 * emcee against least squares in the Gaussian regime: posterior half-widths
   equal the LSQ errors (bound derived in the test's docstring; false alarm
   < 3e-3 for the five parameters).
+* The DE shape prior where the data leave the lobe's bend open: the posterior's
+  upper tail in eta stays within the prior's (deterministic, fixed seeds; the
+  docstring says why the bounds hold).
 """
 
 import numpy as np
@@ -27,6 +30,7 @@ from scatterlib.lobes import estimate as E
 from scatterlib.lobes import flags as FL
 from scatterlib.lobes import forward as F
 from scatterlib.lobes import lsq, mcmc
+from scatterlib.lobes import models as M
 from scatterlib.lobes import pipeline as P
 from scatterlib.lobes import synthetic as S
 
@@ -138,6 +142,38 @@ def test_mcmc_half_widths_match_lsq_errors(model, x):
     ratios = np.array(ratios)
     assert np.all(np.abs(ratios.mean(axis=0) - 1) < 0.08), ratios.mean(axis=0)
     assert np.all((ratios > 0.7) & (ratios < 1.3)), ratios
+
+
+def test_de_shape_prior_bounds_the_ridge_the_data_leave_open():
+    """A narrow DE lobe seen through a handful of counts (12 x 12 grid, 5 peak counts, true
+    kappa 12, gamma 0: eta = 0): the data fix the lobe's fall near the axis but not its bend, so
+    without a shape prior the likelihood stays flat along a ridge of growing gamma (a flat top
+    with a cliff) out to gamma's bound of 50, eta = gamma / (kappa + 1/sqrt 2) >> 1, and the
+    chains wander along it. With the default prior, N(eta; 0, 3^2), the posterior's upper tail
+    is the prior's at most: the 95th percentile of eta below 6 (the prior alone: 4.9; where the
+    likelihood falls off, less; here at most 2.6), and every chain converges. Four draws, fixed
+    seeds, both settings on the same data: without the prior the 95th percentile of eta reaches
+    18 and 21 in two of the draws, whose gamma samples go up to 48 (the bound is 50); the check
+    asks for > 10."""
+    spec = F.ModelSpec("de", "fixed")
+    grid = D.AngularGrid.uniform(12, 12, 3)
+    x, tp = np.array([np.log(10.0), 12.0, 0.0]), 0.5
+    Lt = S.true_radiance(spec, x, grid, tp, n_sub=12)
+    p95 = {0.0: [], 3.0: []}
+    for seed in range(4):
+        L, sig = S.gaussian_noise(Lt, grid, np.random.default_rng(seed), peak_counts=5)
+        data = D.fold_known_sigma(L, sig, grid)
+        xt = x.copy()
+        xt[0] -= np.log(data.scale)
+        r = lsq.fit(spec, data, grid, xt, theta_p=tp)
+        for scale in p95:
+            res = mcmc.run(spec, data, grid, r, seed=[seed], settings=mcmc.McmcSettings(de_shape_scale=scale),
+                           keep_samples=True)
+            p95[scale].append(np.percentile(M.de_shape(res.samples[:, 1], res.samples[:, 2]), 95))
+            if scale > 0:
+                assert res.converged, seed
+    assert max(p95[3.0]) < 6.0, p95
+    assert max(p95[0.0]) > 10.0, p95
 
 
 STIFF = [

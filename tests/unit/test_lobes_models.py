@@ -64,6 +64,23 @@ def test_de_internal_equals_seed_form():
     assert np.isfinite(la) and np.isfinite(b) and abs(b) > 1e11
 
 
+def test_de_shape_is_the_log_of_the_slope_change_across_the_lobe():
+    """eta = models.de_shape: the slope of -log L in s changes by e^eta between s = 0 (where it
+    is kappa) and S = 1/(kappa + 1/sqrt 2) (finite differences of de_log); S -> 1/kappa for sharp lobes and
+    sqrt 2 (the antipode) for a lobe too broad to fall by e."""
+    for kappa, gamma in [(40.0, -5.0), (2.0, 1.5), (0.05, 3.0), (12.0, 0.0)]:
+        S_ = 1.0 / (kappa + 2**-0.5)
+        h = 1e-6
+
+        def slope(s):
+            return -(M.de_log(s + h, 0.0, kappa, gamma) - M.de_log(s - h, 0.0, kappa, gamma)) / (2 * h)
+
+        assert slope(2 * h) == pytest.approx(kappa, rel=1e-4)  # kappa: the slope at the peak
+        assert np.log(slope(S_) / kappa) == pytest.approx(float(M.de_shape(kappa, gamma)), rel=1e-5, abs=1e-8)
+    assert float(M.de_shape(0.0, 1.0)) == pytest.approx(np.sqrt(2.0))
+    assert float(M.de_shape(1e6, 1.0)) == pytest.approx(1e-6, rel=1e-6)
+
+
 def test_exprel_and_derivative():
     x = np.array([-40.0, -1.0, -0.1000001, -0.0999999, -1e-5, 0.0, 1e-9, 0.05, 0.0999999, 0.1000001, 3.0, 40.0])
     np.testing.assert_allclose(M.exprel(x), np.where(x == 0, 1.0, np.expm1(x) / np.where(x == 0, 1, x)), rtol=1e-14)
@@ -126,6 +143,10 @@ def test_numba_kernel_matches_numpy(spec):
     logdet = np.array([0.5 * np.linalg.slogdet(J.T @ J)[1] for J in Jw])
     lp_jeff = mcmc.log_probability_factory(spec, data, geom, prior="jeffreys")
     np.testing.assert_allclose(lp_jeff(X), loglike + logdet, rtol=1e-8)
+    # DE shape prior: + log N(eta; 0, 3^2), eta = gamma / (kappa + 1/sqrt 2); none for SG
+    lp_shape = mcmc.log_probability_factory(spec, data, geom, prior="jeffreys", de_shape_scale=3.0)
+    shape = -0.5 * (X[:, 2] / (X[:, 1] + 2**-0.5) / 3.0) ** 2 if spec.model == "de" else 0.0
+    np.testing.assert_allclose(lp_shape(X), loglike + logdet + shape, rtol=1e-8)
     kernels.warm_up()
 
 

@@ -67,6 +67,73 @@ def test_independence_move_on_the_circle():
     assert abs(np.sin(d).mean()) < 5 * np.sqrt(np.sin(d).var() * tau / n)
 
 
+def test_mixture_density_is_the_mixture_of_its_ts():
+    """log q of set_mixture = log of (defensive share) t(mean, cov) + the rest shared by t's of
+    scale kernel_cov on the centres (scipy's multivariate t), up to one constant."""
+    from scipy import stats
+
+    rng = np.random.default_rng(5)
+    cov = np.array([[2.0, 0.3], [0.3, 0.5]])
+    kcov = 0.2 * cov
+    centres = rng.standard_normal((5, 2))
+    move = SM.IndependenceMove([0.0, 0.0], np.eye(2))
+    move.set_mixture(centres, np.broadcast_to(kcov, (5, 2, 2)), np.ones(5), [0.1, -0.2], cov, defensive=0.25)
+    X = 2 * rng.standard_normal((40, 2))
+    q = 0.25 * stats.multivariate_t([0.1, -0.2], cov, df=5).pdf(X)
+    q += sum(0.75 / 5 * stats.multivariate_t(c, kcov, df=5).pdf(X) for c in centres)
+    diff = move.log_density(X) - np.log(q)
+    np.testing.assert_allclose(diff, diff[0], atol=1e-10)
+    with pytest.raises(ValueError, match="defensive"):
+        move.set_mixture(centres, np.broadcast_to(kcov, (5, 2, 2)), np.ones(5), [0.0, 0.0], cov, defensive=1.0)
+
+
+def test_mixture_chain_samples_two_modes():
+    """Target: two Gaussian modes 6 sd apart (weights 0.3 and 0.7). One t fitted to the
+    target's mean and covariance (the proposal before a mixture refit) proposes mostly between
+    the modes; the mixture that a refit fits to 200 draws of the target (mcmc._mixture_fit, as
+    from a chain that found both modes) proposes where the mass is. Chains of the move alone,
+    both from fixed seeds: the mixture's mode weight and each coordinate's mean within 5
+    Monte-Carlo errors of the exact ones (sd from tau and N as in the tests above; false alarm
+    < 1e-5 each), and its tau less than half the single t's (here 2.9 against 8.3)."""
+    from scatterlib.lobes import mcmc
+
+    w1, mu, sd = 0.7, np.array([3.0, 0.0]), 0.5
+
+    def log_prob(X):
+        a = -0.5 * np.sum(((X + mu) / sd) ** 2, axis=1) + np.log(1 - w1)
+        b = -0.5 * np.sum(((X - mu) / sd) ** 2, axis=1) + np.log(w1)
+        return np.logaddexp(a, b)
+
+    rng = np.random.default_rng(8)
+    draws = rng.standard_normal((200, 2)) * sd + np.where(rng.random(200) < w1, 1.0, -1.0)[:, None] * mu
+    mean = (2 * w1 - 1) * mu
+    cov = np.diag([sd**2 + 9.0 * (1 - (2 * w1 - 1) ** 2), sd**2])
+    p0 = mu + 0.1 * rng.standard_normal((8, 2))
+    single = SM.IndependenceMove(mean, cov)
+    _, tau_single, _ = _chain(log_prob, single, p0, 3000, 13)
+    mix = SM.IndependenceMove(mean, cov)
+    mix.set_mixture(*mcmc._mixture_fit(draws, np.random.default_rng(9)))
+    flat, tau, _ = _chain(log_prob, mix, p0, 3000, 13)
+    n = flat.shape[0]
+    share = np.mean(flat[:, 0] > 0)
+    assert abs(share - w1) < 5 * np.sqrt(w1 * (1 - w1) * tau / n), share
+    exact_var = np.diag(cov)
+    np.testing.assert_array_less(np.abs(flat.mean(axis=0) - mean), 5 * np.sqrt(exact_var * tau / n))
+    assert tau < tau_single / 2, (tau, tau_single)
+
+
+def test_spread_of_samples_against_the_proposal():
+    """spread(): 1 for draws of the proposal's own t, the variance ratio along the widest
+    direction for draws spread wider (within 5 % for 20000 draws)."""
+    cov = np.array([[1.0, 0.5], [0.5, 2.0]])
+    move = SM.IndependenceMove([0.0, 0.0], cov)
+    rng = np.random.default_rng(2)
+    t = rng.standard_normal((20000, 2)) @ np.linalg.cholesky(cov).T / np.sqrt(rng.chisquare(5, 20000) / 5)[:, None]
+    assert move.spread(t) == pytest.approx(1.0, rel=0.05)
+    g = rng.standard_normal((20000, 2)) @ np.linalg.cholesky(9 * cov).T  # 3x the scale: 9 cov
+    assert move.spread(g) == pytest.approx(9 * 3 / 5, rel=0.05)  # against the t's covariance 5/3 cov
+
+
 def test_independence_move_refuses_a_singular_scale():
     with pytest.raises(np.linalg.LinAlgError):
         SM.IndependenceMove([0.0, 0.0], [[1.0, 1.0], [1.0, 1.0]])
@@ -82,7 +149,7 @@ def test_stock_emcee_accepts_the_move():
 
 def test_settings_of_the_independence_proposal():
     """Bad shares are refused by name; files written before the proposal existed are read back
-    with the DE moves alone (their chains), new settings round-trip."""
+    with the DE moves alone (their chains) and no DE shape prior, new settings round-trip."""
     from scatterlib.lobes import mcmc
     from scatterlib.lobes import pipeline as P
 
@@ -95,9 +162,10 @@ def test_settings_of_the_independence_proposal():
     d = st.to_attrs()
     assert P.FitSettings.from_attrs(d).mcmc_settings == st.mcmc_settings
     old = dict(d, mcmc_settings={k: v for k, v in d["mcmc_settings"].items()
-                                 if k not in ("independence", "pilot", "de_coords", "prior")})
+                                 if k not in ("independence", "pilot", "de_coords", "prior", "de_shape_scale")})
     ms = P.FitSettings.from_attrs(old).mcmc_settings
-    assert ms.independence == 0.0 and ms.de_coords == "native" and ms.prior == "flat"
+    assert ms.independence == 0.0 and ms.de_coords == "native" and ms.prior == "flat" and ms.de_shape_scale == 0.0
+    assert st.mcmc_settings.de_shape_scale == 3.0
 
 
 def test_chain_starts_from_a_rank_deficient_covariance():
