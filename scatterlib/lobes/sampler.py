@@ -60,8 +60,8 @@ class IndependenceMove(emcee.moves.MHMove):
     location is wrapped into (-pi, pi] before q is evaluated, so that q is a density on the
     circle and the move the same for every copy of an angle.
 
-    :meth:`set_mixture` makes q a defensive mixture of t's instead (a kernel density estimate
-    of a target one t fits badly: a curved ridge, several modes).
+    :meth:`set_mixture` makes q a defensive mixture of t's instead, fitted to a target that one
+    t fits badly (a curved ridge, several modes).
 
     Args:
         mean: (P,) location of q.
