@@ -108,7 +108,7 @@ def _de_log_integral_gamma0(kappa):
     4 pi int_0^a s e^{-kappa s} ds = 4 pi a^2 f(kappa a), a = sqrt 2, f(x) = (1 - e^-x (1 + x)) / x^2
     (series 1/2 - x/3 + x^2/8 below x = 1e-3). The same as models.de_log_integral at gamma = 0
     (tested), without its quadrature (the far field is evaluated at every pixel of a render)."""
-    x = np.asarray(kappa, float) * math.sqrt(2.0)
+    x = np.asarray(kappa, float) * M.S_ANTIPODE
     small = x < 1e-3
     xs = np.where(small, 1.0, x)
     f = np.where(small, 0.5 - x / 3.0 + x * x / 8.0, -np.expm1(-xs) / xs ** 2 - np.exp(-xs) / xs)

@@ -52,6 +52,7 @@ __all__ = [
 ]
 
 LOG_TINY = -745.0  # log of the smallest positive double (subnormal)
+S_ANTIPODE = np.sqrt(2.0)  # s = sqrt(1 - p.w) at the antipode, the largest s
 
 
 def lobe_axis(theta_p):
@@ -182,7 +183,7 @@ def logsumexp(a, axis=-1, b=None):
 
 def _de_panels(kappa, gamma, n_panels=24):
     """Geometric panel edges on s in [0, sqrt 2], finest where the lobe drops (scale 1/kappa)."""
-    smax = np.sqrt(2.0)
+    smax = S_ANTIPODE
     # scale on which log L changes by O(1) near the peak
     h = 1.0 / np.maximum(np.abs(kappa) + np.abs(gamma), 1.0)
     h = np.minimum(h, smax) * 0.25
@@ -225,9 +226,6 @@ def de_log_integral(log_m, kappa, gamma):
     logf = np.where(w > 0, logf, -np.inf)
     flat = logf.reshape(logf.shape[:-2] + (-1,))
     return log_m + np.log(4.0 * np.pi) + logsumexp(flat, axis=-1)
-
-
-S_ANTIPODE = np.sqrt(2.0)  # s = sqrt(1 - p.w) at the antipode, the largest s
 
 
 def de_shape(kappa, gamma):

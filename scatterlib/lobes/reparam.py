@@ -36,7 +36,7 @@ from . import forward as F
 from . import models as M
 
 ANCHOR_SPAN_QUANTILE = 0.9  # 2h = this quantile of s under the Fisher weights (m/sigma)^2, see anchor_step
-H_MIN, H_MAX = 1e-3, np.sqrt(2.0) / 2  # 2h at most the largest s (antipode)
+H_MIN, H_MAX = 1e-3, M.S_ANTIPODE / 2  # 2h at most the largest s (antipode)
 
 
 class Identity:

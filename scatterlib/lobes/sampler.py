@@ -15,6 +15,8 @@ from __future__ import annotations
 import emcee
 import numpy as np
 
+from .estimate import wrap_angle
+
 __all__ = ["EnsembleSampler"]
 
 
@@ -143,7 +145,7 @@ class IndependenceMove(emcee.moves.MHMove):
 
     def _wrapped(self, delta):
         if self.periodic is not None:
-            delta[..., self.periodic] = (delta[..., self.periodic] + np.pi) % (2 * np.pi) - np.pi
+            delta[..., self.periodic] = wrap_angle(delta[..., self.periodic])
         return delta
 
     def log_density(self, X):
