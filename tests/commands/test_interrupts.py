@@ -171,16 +171,18 @@ def test_simulate_stops_within_seconds(tmp_path, backend, sig):
 @pytest.mark.slow
 @pytest.mark.parametrize("sig", ["SIGTERM"])  # SIGINT takes the same path (KeyboardInterrupt)
 def test_merge_stops_within_seconds(tmp_path, sig):
-    """A merge of 1500 chunk files (copies of one small point-scene file with distinct chunk
-    indices): reading them takes 20-30 s here, the signal comes 1 s after the first progress
-    line."""
+    """A merge of 3000 chunk files (copies of one small point-scene file with distinct chunk
+    indices), the signal 0.2 s after the first progress line (which comes after 2 s of reading).
+    Reading 1500 files took 20-30 s on the first development machine but ~3.5 s on a newer one,
+    where a signal 1 s after that line came as the merge ended (a race, not a test of the
+    interrupt); 3000 files read for ~7 s there, so the signal lands in the middle of it."""
     res = simulate(scene="point", albedo=0.5, g=0.0, photons=500, seed=2, batches=4,
                    grid={"n_r": 5})
     src = write_result(tmp_path / "c0.h5", res)
     inputs = tmp_path / "in"
     inputs.mkdir()
     names = []
-    for c in range(1500):
+    for c in range(3000):
         dst = inputs / f"c{c}.h5"
         shutil.copy(src, dst)
         with h5py.File(dst, "a") as f:
@@ -188,7 +190,7 @@ def test_merge_stops_within_seconds(tmp_path, sig):
         names.append(f"in/c{c}.h5")
     os.unlink(src)
     status, err, latency = interrupt(["merge", *names, "-o", "merged.h5"], sig, tmp_path,
-                                     "merge: read ", settle=1.0)
+                                     "merge: read ", settle=0.2)
     assert status == 130, err
     assert "Traceback" not in err and "no output was written" in err, err
     assert os.listdir(tmp_path) == ["in"]
